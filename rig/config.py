@@ -1,0 +1,282 @@
+"""Rig configuration: one YAML file says what a run is.
+
+Example (``configs/emfs_fuel.yaml``)::
+
+    name: emfs_fuel
+    dbc: [../dbc/agt1500_emfs.dbc]        # paths relative to this file
+    bus: virtual:emfs                      # any python-can interface: socketcan:vcan0, pcan:... bitrate=500000
+    clock: virtual                         # or wall
+    period_us: 1000                        # base period; node periods are integer multiples
+    duration_s: 30
+    log: {path: runs/{name}-{stamp}.mcap}  # or log: false
+    roles:                                 # one bus endpoint per role; a process runs one or several
+      plant: {nodes: [fms, operator], rest_bus: {EMFS_Supply: {SupplyPressure: 9.0}}}
+      ecu:   {nodes: [decu]}
+    nodes:
+      fms:
+        model: emfs.fuel_metering          # registry name or module:Class
+        params: {backup_flow_pph: 150}     # overrides, or a parameter file path
+        inputs:  {command_v: DECU_FuelCmd.FuelMeterCmd}
+        outputs: {flow_pph: EMFS_Fuel.FuelFlow}
+
+Ports bind to ``Message.Signal``. Inputs may also read a message's reception status:
+``Message.$valid`` (1 while it arrives in time with a good E2E check), ``Message.$timeout``
+(1 after its RX timeout) and ``Message.$e2e`` (last E2E status code).
+
+Loading checks the document's shape here (unknown keys, types, ranges); names of messages,
+signals, models and ports are checked when the run is built against the DBC, with errors that
+name this file.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from rig.clock import WAIT_MODES, WaitMode
+from rig.errors import ConfigError
+
+STATUS_SIGNALS = ("$valid", "$timeout", "$e2e")
+_REF = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.(\$?[A-Za-z_][A-Za-z0-9_]*)$")
+
+
+@dataclass(frozen=True)
+class SignalRef:
+    message: str
+    signal: str
+
+    @property
+    def is_status(self) -> bool:
+        return self.signal.startswith("$")
+
+    def __str__(self) -> str:
+        return f"{self.message}.{self.signal}"
+
+
+@dataclass
+class NodeConfig:
+    name: str
+    model: str
+    params: str | Path | dict[str, Any] | None
+    period_ns: int
+    inputs: dict[str, SignalRef]
+    outputs: dict[str, SignalRef]
+
+
+@dataclass
+class RoleConfig:
+    name: str
+    nodes: list[str]
+    rest_bus: dict[str, dict[str, float | int | str]]
+    bus: str | dict[str, Any] | None = None
+
+
+@dataclass
+class LogConfig:
+    path: str | None
+    compression: str = "zstd"
+    nodes_every_ns: int = 10_000_000
+    stats_every_ns: int = 1_000_000_000
+
+
+@dataclass
+class RigConfig:
+    path: Path
+    text: str
+    name: str
+    description: str
+    dbc_paths: list[Path]
+    bus: str | dict[str, Any]
+    clock: str
+    wait_mode: WaitMode
+    spin_margin_ns: int
+    period_ns: int
+    duration_ns: int | None
+    rx_timeout_factor: float
+    rx_timeouts_ns: dict[str, int]
+    out_of_range: str
+    log: LogConfig
+    roles: dict[str, RoleConfig]
+    nodes: dict[str, NodeConfig]
+    extra: dict[str, Any] = field(default_factory=dict)
+
+    def where(self, *parts: str) -> str:
+        """Prefix for error messages: ``configs/x.yaml: nodes.fms.inputs``."""
+        return f"{self.path}: " + ".".join(parts) if parts else str(self.path)
+
+
+_TOP_KEYS = {
+    "name", "description", "dbc", "bus", "clock", "wait", "period_us", "duration_s",
+    "rx_timeout_factor", "rx_timeouts_ms", "out_of_range", "log", "roles", "nodes", "sequence",
+}
+
+
+def _expect(cond: bool, where: str, text: str) -> None:
+    if not cond:
+        raise ConfigError(f"{where}: {text}")
+
+
+def _unknown(doc: Mapping[str, Any], allowed: set[str], where: str) -> None:
+    extra = sorted(set(doc) - allowed)
+    _expect(not extra, where, f"unknown key(s) {', '.join(map(str, extra))} (allowed: {', '.join(sorted(allowed))}).")
+
+
+def _number(doc: Mapping[str, Any], key: str, where: str, default: float, *, minimum: float, integer: bool = False) -> float:
+    value = doc.get(key, default)
+    ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
+    _expect(ok, f"{where}.{key}", f"must be a number, but got {value!r}.")
+    if integer:
+        _expect(float(value).is_integer(), f"{where}.{key}", f"must be a whole number, but got {value}.")
+    _expect(value >= minimum, f"{where}.{key}", f"expected a value greater than or equal to {minimum}, but got {value}.")
+    return float(value)
+
+
+def parse_ref(text: Any, where: str) -> SignalRef:
+    _expect(isinstance(text, str), where, f'must be "Message.Signal", but got {text!r}.')
+    m = _REF.match(str(text).strip())
+    _expect(m is not None, where, f'must be "Message.Signal", but got "{text}".')
+    assert m is not None
+    ref = SignalRef(m.group(1), m.group(2))
+    if ref.is_status:
+        _expect(ref.signal in STATUS_SIGNALS, where, f'unknown status "{ref.signal}" (known: {", ".join(STATUS_SIGNALS)}).')
+    return ref
+
+
+def load_config(path: str | Path) -> RigConfig:
+    """Read and shape-check a rig YAML file; every error is one line naming the file and key."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read rig config: {exc.strerror or exc}.") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        at = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
+        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        raise ConfigError(f"{p}: YAML error{at}: {problem}.") from None
+    return parse_config(doc, p, text)
+
+
+def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
+    w = str(path)
+    _expect(isinstance(doc, Mapping), w, "a rig config must be a YAML mapping.")
+    _unknown(doc, _TOP_KEYS, w)
+    base = path.parent
+
+    name = str(doc.get("name", path.stem))
+    dbc = doc.get("dbc")
+    if isinstance(dbc, str):
+        dbc = [dbc]
+    _expect(isinstance(dbc, list) and len(dbc) > 0, f"{w}: dbc", "must list at least one DBC file.")
+    dbc_paths = [(base / str(d)).resolve() if not Path(str(d)).is_absolute() else Path(str(d)) for d in dbc]
+
+    bus = doc.get("bus", f"virtual:{name}")
+    _expect(isinstance(bus, str | Mapping), f"{w}: bus", f"must be a string or mapping, but got {bus!r}.")
+
+    clock = doc.get("clock", "virtual")
+    _expect(clock in ("virtual", "wall"), f"{w}: clock", f'must be "virtual" or "wall", but got "{clock}".')
+    wait = doc.get("wait", {}) or {}
+    _expect(isinstance(wait, Mapping), f"{w}: wait", "must be a mapping {mode, spin_margin_us}.")
+    _unknown(wait, {"mode", "spin_margin_us"}, f"{w}: wait")
+    mode = wait.get("mode", "sleep_spin")
+    _expect(mode in WAIT_MODES, f"{w}: wait.mode", f'must be one of {", ".join(WAIT_MODES)}, but got "{mode}".')
+    spin_margin_ns = int(_number(wait, "spin_margin_us", f"{w}: wait", 300, minimum=0) * 1000)
+
+    period_ns = int(_number(doc, "period_us", f"{w}: ", 1000, minimum=1, integer=True)) * 1000
+    dur = doc.get("duration_s")
+    duration_ns = None if dur is None else int(round(_number(doc, "duration_s", f"{w}: ", 0, minimum=0) * 1e9))
+    factor = _number(doc, "rx_timeout_factor", f"{w}: ", 3.0, minimum=1.0)
+    rxt = doc.get("rx_timeouts_ms", {}) or {}
+    _expect(isinstance(rxt, Mapping), f"{w}: rx_timeouts_ms", "must map message names to milliseconds.")
+    rx_timeouts_ns = {str(k): int(_number(rxt, k, f"{w}: rx_timeouts_ms", 0, minimum=0) * 1e6) for k in rxt}
+    oor = doc.get("out_of_range", "error")
+    _expect(oor in ("error", "clamp"), f"{w}: out_of_range", f'must be "error" or "clamp", but got "{oor}".')
+
+    log_doc = doc.get("log", {"path": "runs/{name}-{stamp}.mcap"})
+    if log_doc is False or log_doc is None:
+        log = LogConfig(path=None)
+    else:
+        _expect(isinstance(log_doc, Mapping), f"{w}: log", "must be a mapping or false.")
+        _unknown(log_doc, {"path", "compression", "nodes_every_ms", "stats_every_ms"}, f"{w}: log")
+        comp = log_doc.get("compression", "zstd")
+        _expect(comp in ("zstd", "lz4", "none"), f"{w}: log.compression", f'must be zstd, lz4 or none, but got "{comp}".')
+        log = LogConfig(
+            path=str(log_doc.get("path", "runs/{name}-{stamp}.mcap")),
+            compression=str(comp),
+            nodes_every_ns=int(_number(log_doc, "nodes_every_ms", f"{w}: log", 10, minimum=0) * 1e6),
+            stats_every_ns=int(_number(log_doc, "stats_every_ms", f"{w}: log", 1000, minimum=1) * 1e6),
+        )
+
+    nodes_doc = doc.get("nodes")
+    _expect(isinstance(nodes_doc, Mapping) and len(nodes_doc) > 0, f"{w}: nodes", "must define at least one node.")
+    nodes: dict[str, NodeConfig] = {}
+    for nname, nd in nodes_doc.items():
+        nw = f"{w}: nodes.{nname}"
+        _expect(isinstance(nd, Mapping), nw, "must be a mapping with model, inputs, outputs.")
+        _unknown(nd, {"model", "params", "period_us", "inputs", "outputs"}, nw)
+        _expect(isinstance(nd.get("model"), str), f"{nw}.model", "must name a model (registry name or module:Class).")
+        params = nd.get("params")
+        if isinstance(params, str):
+            params = (base / params).resolve()
+        elif params is not None:
+            _expect(isinstance(params, Mapping), f"{nw}.params", "must be a parameter file path or a mapping of overrides.")
+            params = dict(params)
+        node_period = int(_number(nd, "period_us", nw, period_ns / 1000, minimum=1, integer=True)) * 1000
+        _expect(node_period % period_ns == 0, f"{nw}.period_us",
+                f"must be an integer multiple of the base period {period_ns // 1000} us, but got {node_period // 1000}.")
+        ports: dict[str, dict[str, SignalRef]] = {}
+        for kind in ("inputs", "outputs"):
+            pd = nd.get(kind, {}) or {}
+            _expect(isinstance(pd, Mapping), f"{nw}.{kind}", "must map port names to Message.Signal.")
+            ports[kind] = {str(port): parse_ref(ref, f"{nw}.{kind}.{port}") for port, ref in pd.items()}
+            if kind == "outputs":
+                bad = [p for p, r in ports[kind].items() if r.is_status]
+                _expect(not bad, f"{nw}.outputs.{bad[0] if bad else ''}", "an output cannot write a reception status.")
+        nodes[str(nname)] = NodeConfig(str(nname), str(nd["model"]), params, node_period, ports["inputs"], ports["outputs"])
+
+    roles_doc = doc.get("roles")
+    if roles_doc is None:
+        roles_doc = {"main": {"nodes": list(nodes)}}
+    _expect(isinstance(roles_doc, Mapping) and len(roles_doc) > 0, f"{w}: roles", "must define at least one role.")
+    roles: dict[str, RoleConfig] = {}
+    owner: dict[str, str] = {}
+    for rname, rd in roles_doc.items():
+        rw = f"{w}: roles.{rname}"
+        if isinstance(rd, list):
+            rd = {"nodes": rd}
+        _expect(isinstance(rd, Mapping), rw, "must be a mapping {nodes, rest_bus, bus} or a node list.")
+        _unknown(rd, {"nodes", "rest_bus", "bus"}, rw)
+        rnodes = rd.get("nodes", []) or []
+        _expect(isinstance(rnodes, list), f"{rw}.nodes", "must be a list of node names.")
+        for n in rnodes:
+            _expect(n in nodes, f"{rw}.nodes", f'unknown node "{n}" (defined: {", ".join(nodes)}).')
+            _expect(n not in owner, f"{rw}.nodes", f'node "{n}" is already in role "{owner.get(n)}".')
+            owner[n] = str(rname)
+        rest = rd.get("rest_bus", {}) or {}
+        _expect(isinstance(rest, Mapping), f"{rw}.rest_bus", "must map message names to {signal: value}.")
+        rest_bus: dict[str, dict[str, float | int | str]] = {}
+        for msg, sigs in rest.items():
+            sigs = sigs or {}
+            _expect(isinstance(sigs, Mapping), f"{rw}.rest_bus.{msg}", "must map signal names to values.")
+            rest_bus[str(msg)] = {str(k): v for k, v in sigs.items()}
+        rbus = rd.get("bus")
+        _expect(rbus is None or isinstance(rbus, str | Mapping), f"{rw}.bus", "must be a bus spec string or mapping.")
+        roles[str(rname)] = RoleConfig(str(rname), [str(n) for n in rnodes], rest_bus, rbus)
+    orphans = [n for n in nodes if n not in owner]
+    _expect(not orphans, f"{w}: roles", f'node "{orphans[0] if orphans else ""}" is in no role.')
+
+    return RigConfig(
+        path=path, text=text, name=name, description=str(doc.get("description", "")),
+        dbc_paths=dbc_paths, bus=bus if isinstance(bus, str) else dict(bus), clock=str(clock),
+        wait_mode=mode, spin_margin_ns=spin_margin_ns, period_ns=period_ns, duration_ns=duration_ns,
+        rx_timeout_factor=factor, rx_timeouts_ns=rx_timeouts_ns, out_of_range=str(oor), log=log,
+        roles=roles, nodes=nodes, extra={"sequence": doc.get("sequence")},
+    )

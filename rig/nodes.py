@@ -1,0 +1,90 @@
+"""Nodes the rig itself provides: stimulus profiles that stand in for an operator or a test bench.
+
+A :class:`Profile` plays piecewise-linear (or stepped) time tables on its outputs, e.g. the power
+lever angle of the EMFS bench or the driver's torque request of the FHEV rig.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+from rig.errors import ConfigError
+from rig.model import Model, Params, Port, params_from_mapping
+
+
+class Profile(Model):
+    """Time tables on outputs.
+
+    Parameters (inline in the rig config, ``params:``)::
+
+        outputs:
+          pla_deg: {unit: deg, points: [[0, 10], [5, 10], [7, 90]], interpolate: linear}
+          run:     {unit: "-", points: [[0, 1]], interpolate: step}
+
+    ``points`` are ``[t_s, value]`` with increasing times; before the first point the first value
+    holds, after the last the last value holds.
+    """
+
+    def __init__(self, params: Params | Mapping[str, Any] | str | Path | None = None) -> None:
+        if isinstance(params, Mapping) and not isinstance(params, Params):
+            spec = params
+            params = params_from_mapping(
+                {"outputs": {"value": spec.get("outputs"), "unit": "-", "source": "rig config"}},
+                "Profile",
+            )
+        if not isinstance(params, Params):
+            raise ConfigError("Profile: needs inline params with an 'outputs' mapping.")
+        table = params["outputs"]
+        if not isinstance(table, Mapping) or not table:
+            raise ConfigError(f"{params.origin}: Profile 'outputs' must be a non-empty mapping name -> {{points}}.")
+        self._tables: dict[str, tuple[list[float], list[float], bool]] = {}
+        outputs: dict[str, Port] = {}
+        for name, entry in table.items():
+            if not isinstance(entry, Mapping) or "points" not in entry:
+                raise ConfigError(f'{params.origin}: Profile output "{name}" needs "points: [[t_s, value], ...]".')
+            pts = entry["points"]
+            if not isinstance(pts, list) or not pts or not all(
+                isinstance(p, list | tuple) and len(p) == 2 and all(isinstance(v, int | float) for v in p) for p in pts
+            ):
+                raise ConfigError(f'{params.origin}: Profile output "{name}" points must be [[t_s, value], ...], but got {pts!r}.')
+            ts = [float(p[0]) for p in pts]
+            vs = [float(p[1]) for p in pts]
+            bad = next((i for i in range(1, len(ts)) if ts[i] < ts[i - 1]), None)
+            if bad is not None:
+                raise ConfigError(
+                    f'{params.origin}: Profile output "{name}" times must not decrease, but point {bad} has t={ts[bad]} after t={ts[bad - 1]}.'
+                )
+            if not all(math.isfinite(v) for v in ts + vs):
+                raise ConfigError(f'{params.origin}: Profile output "{name}" has a non-finite point.')
+            mode = entry.get("interpolate", "linear")
+            if mode not in ("linear", "step"):
+                raise ConfigError(f'{params.origin}: Profile output "{name}" interpolate must be linear or step, but got "{mode}".')
+            self._tables[str(name)] = (ts, vs, mode == "step")
+            outputs[str(name)] = Port(str(entry.get("unit", "-")), vs[0], "profile")
+        self.OUTPUTS = outputs  # type: ignore[misc]  # per-instance ports
+        super().__init__(params)
+
+    @staticmethod
+    def value_at(t: float, ts: list[float], vs: list[float], step: bool) -> float:
+        i = bisect.bisect_right(ts, t)
+        if i == 0:
+            return vs[0]
+        if i >= len(ts) or step:
+            return vs[i - 1]
+        t0, t1 = ts[i - 1], ts[i]
+        if t1 == t0:
+            return vs[i]
+        return vs[i - 1] + (vs[i] - vs[i - 1]) * (t - t0) / (t1 - t0)
+
+    def reset(self) -> None:
+        for name, (ts, vs, step) in self._tables.items():
+            self.outputs[name] = self.value_at(0.0, ts, vs, step)
+
+    def step(self, t: float, dt: float) -> None:
+        te = t + dt
+        for name, (ts, vs, step) in self._tables.items():
+            self.outputs[name] = self.value_at(te, ts, vs, step)
