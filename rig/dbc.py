@@ -1,0 +1,585 @@
+"""Load DBC files strictly and check them for rig use.
+
+``load_dbc`` wraps cantools' strict DBC loader so that every failure (missing
+file, syntax error, overlapping signals, a signal outside its message ...)
+becomes one :class:`~rig.errors.DbcError` whose message is a single line naming
+the file and, where cantools tells, the line/column or the message.
+
+``check_dbc`` then looks for what the rig needs beyond a parseable file: every
+message has a sender, a ``GenMsgCycleTime`` > 0 and the E2E profile 1 signals of
+docs/ARCHITECTURE.md (``<Message>_CRC`` 8 bits at start bit 0,
+``<Message>_Counter`` 4 bits at start bit 8, a unique ``E2E_DataID``); every
+physical signal has a unit and a min/max that its raw bits can represent; frame
+ids and signal names are unique; lengths fit classic CAN or CAN FD.
+
+``main_check`` is the body of ``rig dbc check FILE...``.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+import sys
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Literal
+
+from cantools.database.can import Database, Message, Signal
+
+from rig.errors import DbcError
+
+__all__ = [
+    "CAN_FD_LENGTHS",
+    "COUNTER_LENGTH",
+    "COUNTER_START_BIT",
+    "CRC_LENGTH",
+    "CRC_START_BIT",
+    "CYCLE_TIME_ATTRIBUTE",
+    "E2E_DATA_ID_ATTRIBUTE",
+    "Problem",
+    "Severity",
+    "check_dbc",
+    "counter_signal_name",
+    "crc_signal_name",
+    "cycle_time_ms",
+    "e2e_data_id",
+    "load_dbc",
+    "main_check",
+]
+
+Severity = Literal["error", "warning"]
+
+CYCLE_TIME_ATTRIBUTE = "GenMsgCycleTime"
+E2E_DATA_ID_ATTRIBUTE = "E2E_DataID"
+CRC_START_BIT = 0
+CRC_LENGTH = 8
+COUNTER_START_BIT = 8
+COUNTER_LENGTH = 4
+E2E_DATA_ID_MAX = 0xFFFF
+
+CLASSIC_CAN_MAX_LENGTH = 8
+CAN_FD_LENGTHS = frozenset((*range(9), 12, 16, 20, 24, 32, 48, 64))
+STANDARD_ID_MAX = 0x7FF
+EXTENDED_ID_MAX = 0x1FFFFFFF
+
+# DBC files are cp1252 by convention (and cantools' default for them).
+_DBC_ENCODING = "cp1252"
+# cantools logs "Overwriting message ..." for duplicate ids/names; check_dbc reports those itself.
+_CANTOOLS_LOGGERS = ("cantools.database.can.database", "cantools.database.can.message")
+_IN_MESSAGE = re.compile(r'\bmessage "?([A-Za-z_][A-Za-z0-9_]*)"?')
+_TEXTPARSER_PREFIX = re.compile(r"^Invalid syntax at line \d+, column \d+:\s*")
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def crc_signal_name(message: Message | str) -> str:
+    """Name of the E2E CRC signal of ``message``: ``<Message>_CRC``."""
+    name = message if isinstance(message, str) else message.name
+    return f"{name}_CRC"
+
+
+def counter_signal_name(message: Message | str) -> str:
+    """Name of the E2E alive counter signal of ``message``: ``<Message>_Counter``."""
+    name = message if isinstance(message, str) else message.name
+    return f"{name}_Counter"
+
+
+def _as_int(value: object) -> int | None:
+    """An attribute value as an int, or None when it is not an integral number."""
+    if isinstance(value, bool):
+        return None
+    if isinstance(value, int):
+        return value
+    if isinstance(value, float) and value.is_integer():
+        return int(value)
+    if isinstance(value, str):
+        try:
+            number = float(value.strip())
+        except ValueError:
+            return None
+        return int(number) if number.is_integer() else None
+    return None
+
+
+def _message_attribute(message: Message, name: str) -> object | None:
+    """The raw value of DBC message attribute ``name`` set on ``message``, or None."""
+    specifics = message.dbc
+    if specifics is None:
+        return None
+    attribute = specifics.attributes.get(name)
+    if attribute is None:
+        return None
+    value: object = attribute.value
+    return value
+
+
+def cycle_time_ms(message: Message) -> int | None:
+    """The message cycle time in ms (``GenMsgCycleTime``), or None when it has none.
+
+    cantools folds an attribute of 0 and the definition default into
+    ``message.cycle_time``; the raw attribute is read as a fallback so that a
+    database built by other means still answers.
+    """
+    value: object = message.cycle_time
+    if value is None:
+        value = _message_attribute(message, CYCLE_TIME_ATTRIBUTE)
+    return _as_int(value)
+
+
+def e2e_data_id(message: Message) -> int:
+    """The E2E profile 1 Data ID of ``message``.
+
+    The message attribute ``E2E_DataID`` when set, else ``frame_id & 0xFFFF``
+    (docs/ARCHITECTURE.md). Raises DbcError when the attribute is not an integer
+    from 0 to 65535.
+    """
+    raw = _message_attribute(message, E2E_DATA_ID_ATTRIBUTE)
+    if raw is None:
+        return message.frame_id & E2E_DATA_ID_MAX
+    value = _as_int(raw)
+    if value is None or not 0 <= value <= E2E_DATA_ID_MAX:
+        raise DbcError(
+            f'Expected attribute "{E2E_DATA_ID_ATTRIBUTE}" value from 0 to {E2E_DATA_ID_MAX} '
+            f'in message "{message.name}", but got {raw!r}.'
+        )
+    return value
+
+
+def _one_line(text: str) -> str:
+    return " ".join(text.split())
+
+
+def _fmt(value: float) -> str:
+    """A number for an error message: integers without '.0', floats to 12 digits."""
+    if float(value).is_integer():
+        return str(int(value))
+    return f"{value:.12g}"
+
+
+# --------------------------------------------------------------------------- loading
+
+
+class _DropRecords(logging.Filter):
+    def filter(self, record: logging.LogRecord) -> bool:
+        return False
+
+
+@contextmanager
+def _quiet_cantools() -> Iterator[None]:
+    loggers = [logging.getLogger(name) for name in _CANTOOLS_LOGGERS]
+    drop = _DropRecords()
+    for logger in loggers:
+        logger.addFilter(drop)
+    try:
+        yield
+    finally:
+        for logger in loggers:
+            logger.removeFilter(drop)
+
+
+def _describe_load_error(file: str, exc: Exception) -> str:
+    """One line for a cantools/textparser load failure, naming file and line or message."""
+    line = getattr(exc, "line", None)
+    column = getattr(exc, "column", None)
+    text = _one_line(str(exc))
+    if isinstance(line, int) and isinstance(column, int):
+        detail = _TEXTPARSER_PREFIX.sub("", text) or type(exc).__name__
+        return f"{file}: DBC syntax error at line {line} column {column}: {detail}"
+    if not text:
+        text = type(exc).__name__
+    if not type(exc).__module__.startswith("cantools"):
+        text = f"{type(exc).__name__}: {text}"
+    match = _IN_MESSAGE.search(text)
+    if match is not None:
+        return f'{file}: message "{match.group(1)}": {text}'
+    return f"{file}: cannot load DBC: {text}"
+
+
+def _parse_dbc(text: str, file: str) -> Database:
+    database = Database(strict=True)
+    with _quiet_cantools():
+        try:
+            database.add_dbc_string(text)
+        except Exception as exc:  # cantools raises Error, ParseError, KeyError, ValueError ...
+            raise DbcError(_describe_load_error(file, exc)) from exc
+    return database
+
+
+def load_dbc(path: str | Path) -> Database:
+    """Load a DBC file with cantools in strict mode.
+
+    Strict mode rejects overlapping signals and signals that do not fit their
+    message. Any failure is raised as DbcError with a one-line message such as
+    ``dbc/x.dbc: DBC syntax error at line 12 column 3: ...`` or
+    ``dbc/x.dbc: message "M": The signals A and B are overlapping in message M.``
+    """
+    file = str(path)
+    try:
+        data = Path(path).read_bytes()
+    except OSError as exc:
+        reason = exc.strerror or _one_line(str(exc)) or type(exc).__name__
+        raise DbcError(f"{file}: cannot read DBC file: {reason}") from exc
+    return _parse_dbc(data.decode(_DBC_ENCODING, errors="replace"), file)
+
+
+# --------------------------------------------------------------------------- checking
+
+
+@dataclass(frozen=True)
+class Problem:
+    """One finding of :func:`check_dbc`; ``str()`` gives one line."""
+
+    file: str
+    message: str | None
+    signal: str | None
+    text: str
+    severity: Severity = "error"
+
+    def __str__(self) -> str:
+        where = []
+        if self.message is not None:
+            where.append(f'message "{self.message}"')
+        if self.signal is not None:
+            where.append(f'signal "{self.signal}"')
+        prefix = f"{self.file}: {' '.join(where)}:" if where else f"{self.file}:"
+        level = "warning: " if self.severity == "warning" else ""
+        return f"{prefix} {level}{self.text}"
+
+    @property
+    def is_error(self) -> bool:
+        return self.severity == "error"
+
+
+def _signal_bits(signal: Signal) -> list[int]:
+    """Bit positions (byte * 8 + bit in byte) that ``signal`` occupies."""
+    if signal.byte_order == "little_endian":
+        return list(range(signal.start, signal.start + signal.length))
+    bits = []
+    position = signal.start  # MSB, DBC sawtooth numbering
+    for _ in range(signal.length):
+        bits.append(position)
+        position = position + 15 if position % 8 == 0 else position - 1
+    return bits
+
+
+def _raw_range(signal: Signal) -> tuple[int, int]:
+    if signal.is_signed:
+        return -(1 << (signal.length - 1)), (1 << (signal.length - 1)) - 1
+    return 0, (1 << signal.length) - 1
+
+
+def _raw_description(signal: Signal) -> str:
+    kind = "signed" if signal.is_signed else "unsigned"
+    return (
+        f"{signal.length}-bit {kind} raw with scale {_fmt(signal.scale)}, "
+        f"offset {_fmt(signal.offset)}"
+    )
+
+
+def _shape(signal: Signal) -> str:
+    kind = "signed" if signal.is_signed else "unsigned"
+    if signal.is_float:
+        kind = "float"
+    return (
+        f"{signal.length} bits {kind} {signal.byte_order.replace('_', '-')} at start bit "
+        f"{signal.start} with scale {_fmt(signal.scale)} and offset {_fmt(signal.offset)}"
+    )
+
+
+class _Checker:
+    def __init__(self, database: Database, file: str) -> None:
+        self.database = database
+        self.file = file
+        self.problems: list[Problem] = []
+
+    def add(
+        self,
+        message: str | None,
+        signal: str | None,
+        text: str,
+        severity: Severity = "error",
+    ) -> None:
+        self.problems.append(Problem(self.file, message, signal, text, severity))
+
+    # ----------------------------------------------------------------- database
+
+    def run(self) -> list[Problem]:
+        messages = list(self.database.messages)
+        if not messages:
+            self.add(None, None, "contains no messages")
+        seen_names: dict[str, Message] = {}
+        seen_ids: dict[tuple[int, bool], Message] = {}
+        seen_data_ids: dict[int, Message] = {}
+        for message in messages:
+            first = seen_names.setdefault(message.name, message)
+            if first is not message:
+                self.add(message.name, None, "message name is defined more than once")
+            key = (message.frame_id, message.is_extended_frame)
+            first = seen_ids.setdefault(key, message)
+            if first is not message:
+                self.add(
+                    message.name,
+                    None,
+                    f'frame id 0x{message.frame_id:x} is also used by message "{first.name}"',
+                )
+            data_id = self.check_message(message)
+            if data_id is not None:
+                first = seen_data_ids.setdefault(data_id, message)
+                if first is not message:
+                    self.add(
+                        message.name,
+                        None,
+                        f"E2E Data ID {data_id} (0x{data_id:04x}) is also used by message "
+                        f'"{first.name}"; each message needs its own "{E2E_DATA_ID_ATTRIBUTE}"',
+                    )
+        return self.problems
+
+    # ----------------------------------------------------------------- message
+
+    def check_message(self, message: Message) -> int | None:
+        """Check one message; return its E2E Data ID when it has a valid one."""
+        name = message.name
+        id_max = EXTENDED_ID_MAX if message.is_extended_frame else STANDARD_ID_MAX
+        if not 0 <= message.frame_id <= id_max:
+            kind = "extended" if message.is_extended_frame else "standard"
+            self.add(
+                name,
+                None,
+                f"Expected {kind} frame id less than or equal to 0x{id_max:x}, "
+                f"but got 0x{message.frame_id:x}.",
+            )
+        if not message.senders:
+            self.add(name, None, "has no sender (BO_ transmitter is empty or Vector__XXX)")
+        cycle = cycle_time_ms(message)
+        if cycle is None:
+            self.add(name, None, f'has no "{CYCLE_TIME_ATTRIBUTE}" attribute (expected > 0 ms)')
+        elif cycle <= 0:
+            self.add(
+                name,
+                None,
+                f'Expected attribute "{CYCLE_TIME_ATTRIBUTE}" greater than 0 ms, but got {cycle}.',
+            )
+        self.check_length(message)
+        if not message.comment:
+            self.add(name, None, "has no comment (CM_ BO_)", "warning")
+
+        seen: set[str] = set()
+        for signal in message.signals:
+            if signal.name in seen:
+                self.add(name, signal.name, "signal name is defined more than once in the message")
+            seen.add(signal.name)
+        self.check_layout(message)
+        e2e_names = self.check_e2e_signals(message)
+        for signal in message.signals:
+            self.check_signal(message, signal, is_e2e=signal.name in e2e_names)
+        return self.check_data_id(message)
+
+    def check_length(self, message: Message) -> None:
+        if message.is_fd:
+            if message.length not in CAN_FD_LENGTHS:
+                self.add(
+                    message.name,
+                    None,
+                    "Expected CAN FD length 0-8, 12, 16, 20, 24, 32, 48 or 64 bytes, "
+                    f"but got {message.length}.",
+                )
+        elif message.length > CLASSIC_CAN_MAX_LENGTH:
+            self.add(
+                message.name,
+                None,
+                f"Expected classic CAN length less than or equal to {CLASSIC_CAN_MAX_LENGTH} "
+                f"bytes (the message is not CAN FD: VFrameFormat), but got {message.length}.",
+            )
+
+    def check_layout(self, message: Message) -> None:
+        """Signals inside the payload and not overlapping (multiplexed ones are skipped)."""
+        owner: dict[int, str] = {}
+        size = 8 * message.length
+        for signal in message.signals:
+            bits = _signal_bits(signal)
+            if any(not 0 <= bit < size for bit in bits):
+                self.add(
+                    message.name,
+                    signal.name,
+                    f"Expected signal bits within the {message.length}-byte payload, but got "
+                    f"{signal.length} bits at start bit {signal.start}.",
+                )
+                continue
+            if signal.multiplexer_ids:
+                continue
+            for bit in bits:
+                other = owner.setdefault(bit, signal.name)
+                if other != signal.name:
+                    self.add(
+                        message.name,
+                        signal.name,
+                        f'overlaps signal "{other}" at bit {bit}',
+                    )
+                    break
+
+    def check_e2e_signals(self, message: Message) -> set[str]:
+        names: set[str] = set()
+        signals = {signal.name: signal for signal in message.signals}
+        for what, sig_name, start, length in (
+            ("CRC", crc_signal_name(message), CRC_START_BIT, CRC_LENGTH),
+            ("counter", counter_signal_name(message), COUNTER_START_BIT, COUNTER_LENGTH),
+        ):
+            signal = signals.get(sig_name)
+            if signal is None:
+                self.add(
+                    message.name,
+                    None,
+                    f'missing E2E {what} signal "{sig_name}" ({length} bits unsigned '
+                    f"little-endian at start bit {start}, docs/ARCHITECTURE.md)",
+                )
+                continue
+            names.add(sig_name)
+            good = (
+                signal.start == start
+                and signal.length == length
+                and signal.byte_order == "little_endian"
+                and not signal.is_signed
+                and not signal.is_float
+                and signal.scale == 1
+                and signal.offset == 0
+            )
+            if not good:
+                self.add(
+                    message.name,
+                    sig_name,
+                    f"Expected E2E {what} signal {length} bits unsigned little-endian at start "
+                    f"bit {start} with scale 1 and offset 0, but got {_shape(signal)}.",
+                )
+        return names
+
+    def check_data_id(self, message: Message) -> int | None:
+        if _message_attribute(message, E2E_DATA_ID_ATTRIBUTE) is None:
+            self.add(
+                message.name,
+                None,
+                f'has no "{E2E_DATA_ID_ATTRIBUTE}" attribute; the Data ID defaults to '
+                f"frame_id & 0xFFFF = {message.frame_id & E2E_DATA_ID_MAX}",
+                "warning",
+            )
+        try:
+            return e2e_data_id(message)
+        except DbcError as exc:
+            self.add(message.name, None, str(exc))
+            return None
+
+    # ----------------------------------------------------------------- signal
+
+    def check_signal(self, message: Message, signal: Signal, *, is_e2e: bool) -> None:
+        mname, sname = message.name, signal.name
+        physical = not is_e2e and not signal.choices and signal.length > 1
+        if signal.scale == 0:
+            self.add(mname, sname, "Expected a non-zero scale, but got 0.")
+            return
+        if physical:
+            if not signal.unit:
+                self.add(mname, sname, "has no unit")
+            if signal.minimum is None:
+                self.add(mname, sname, "has no minimum")
+            if signal.maximum is None:
+                self.add(mname, sname, "has no maximum")
+        minimum, maximum = signal.minimum, signal.maximum
+        if minimum is not None and maximum is not None:
+            unset = minimum == 0 and maximum == 0  # DBC "[0|0]": no range given
+            if minimum >= maximum and (physical or not unset):
+                self.add(
+                    mname,
+                    sname,
+                    f"Expected minimum less than maximum, but got minimum {_fmt(minimum)} "
+                    f"and maximum {_fmt(maximum)}.",
+                )
+        if not signal.is_float:
+            self.check_representable(message, signal)
+        if not signal.receivers:
+            self.add(mname, sname, "has no receivers", "warning")
+        if not signal.comment:
+            self.add(mname, sname, "has no comment (CM_ SG_)", "warning")
+
+    def check_representable(self, message: Message, signal: Signal) -> None:
+        raw_lo, raw_hi = _raw_range(signal)
+        ends = (raw_lo * signal.scale + signal.offset, raw_hi * signal.scale + signal.offset)
+        lowest, highest = min(ends), max(ends)
+        tolerance = abs(signal.scale) * 1e-6
+        if signal.minimum is not None and signal.minimum < lowest - tolerance:
+            self.add(
+                message.name,
+                signal.name,
+                f"Expected minimum greater than or equal to {_fmt(lowest)} (lowest value of "
+                f"{_raw_description(signal)}), but got {_fmt(signal.minimum)}.",
+            )
+        if signal.maximum is not None and signal.maximum > highest + tolerance:
+            self.add(
+                message.name,
+                signal.name,
+                f"Expected maximum less than or equal to {_fmt(highest)} (highest value of "
+                f"{_raw_description(signal)}), but got {_fmt(signal.maximum)}.",
+            )
+        for raw, label in (signal.choices or {}).items():
+            value = int(raw)
+            if not raw_lo <= value <= raw_hi:
+                self.add(
+                    message.name,
+                    signal.name,
+                    f'Expected choice "{label}" raw value from {raw_lo} to {raw_hi} '
+                    f"({signal.length}-bit), but got {value}.",
+                )
+
+
+def check_dbc(path_or_db: str | Path | Database, *, file: str | None = None) -> list[Problem]:
+    """Check a DBC (a path, loaded strictly, or a Database) for rig use.
+
+    Returns the problems found, errors and warnings (``Problem.severity``); a
+    path that cannot be loaded raises DbcError. ``file`` names the source in the
+    problems (defaults to the path, or ``<database>``).
+    """
+    if isinstance(path_or_db, Database):
+        database = path_or_db
+        name = file if file is not None else "<database>"
+    else:
+        database = load_dbc(path_or_db)
+        name = file if file is not None else str(path_or_db)
+    return _Checker(database, name).run()
+
+
+def _plural(count: int, word: str) -> str:
+    return f"{count} {word}" if count == 1 else f"{count} {word}s"
+
+
+def main_check(paths: Sequence[str]) -> int:
+    """``rig dbc check FILE...``: print problems one per line and a summary.
+
+    Returns 0 when there are no errors (warnings alone are fine), 1 otherwise.
+    """
+    if not paths:
+        print("rig dbc check: no DBC files given")
+        return 1
+    errors = warnings = 0
+    for path in paths:
+        try:
+            problems = check_dbc(path)
+        except DbcError as exc:
+            print(exc)
+            errors += 1
+            continue
+        for problem in problems:
+            print(problem)
+            if problem.is_error:
+                errors += 1
+            else:
+                warnings += 1
+    print(
+        f"{_plural(len(paths), 'DBC file')} checked: {_plural(errors, 'error')}, "
+        f"{_plural(warnings, 'warning')}"
+    )
+    return 1 if errors else 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main_check(sys.argv[1:]))
