@@ -1,0 +1,31 @@
+"""All benchmarks in one run: ``python bench/run.py [--quick]``.
+
+Prints one table per concern: codec vs cantools (us and ratio, measured side by side), loop
+lateness at 1 kHz (empty loop and the EMFS demo with MCAP logging), MCAP logging CPU per frame.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+for p in (HERE, HERE.parent):
+    if str(p) not in sys.path:
+        sys.path.insert(0, str(p))
+
+import bench_codec  # noqa: E402
+import bench_log  # noqa: E402
+import bench_loop  # noqa: E402
+
+
+def main() -> None:
+    quick = "--quick" in sys.argv
+    for title, module in (("codec vs cantools (strict)", bench_codec), ("MCAP logging", bench_log),
+                          ("loop lateness at 1 kHz (wall clock)", bench_loop)):
+        print(f"\n== {title}")
+        print(bench_loop.format_rows(module.run(quick=quick)), flush=True)
+
+
+if __name__ == "__main__":
+    main()

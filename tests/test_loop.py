@@ -1,0 +1,241 @@
+"""The spine's loop in virtual time: the EMFS fuel loop closed over the virtual CAN bus."""
+
+from __future__ import annotations
+
+import os
+import signal
+import threading
+from pathlib import Path
+from typing import Any, ClassVar
+
+import can
+import pytest
+import yaml
+from mcap.reader import make_reader
+
+from rig.clock import VirtualClock
+from rig.config import load_config, parse_config
+from rig.errors import ConfigError, RunError
+from rig.log.reader import iter_messages, read_attachments, read_info
+from rig.loop import Rig
+from rig.model import Model, Port
+
+ROOT = Path(__file__).resolve().parents[1]
+EMFS = ROOT / "configs" / "emfs_fuel.yaml"
+
+
+def emfs_doc() -> dict[str, Any]:
+    doc: dict[str, Any] = yaml.safe_load(EMFS.read_text())
+    return doc
+
+
+def config_from(doc: dict[str, Any], tmp_path: Path, channel: str) -> Any:
+    doc = dict(doc)
+    doc["bus"] = f"virtual:{channel}"
+    path = ROOT / "configs" / "emfs_fuel.yaml"  # keep relative DBC paths resolving
+    return parse_config(doc, path, yaml.safe_dump(doc))
+
+
+def run(cfg: Any, tmp_path: Path, name: str = "run.mcap", duration_s: float | None = None, **kw: Any) -> Any:
+    with Rig(cfg, clock=VirtualClock(), log_path=tmp_path / name, **kw) as rig:
+        return rig.run(None if duration_s is None else int(duration_s * 1e9))
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[Any, Path]:
+    tmp = tmp_path_factory.mktemp("demo")
+    cfg = config_from(emfs_doc(), tmp, "demo_a")
+    return run(cfg, tmp), tmp
+
+
+def test_fuel_loop_tracks_pla_schedule(demo: tuple[Any, Path]) -> None:
+    result, _ = demo
+    fms, decu = result.nodes["fms"], result.nodes["decu"]
+    # PLA 30 deg at the end: 320 PPH by the schedule; the DECU sees FuelFlow at 0.1 PPH resolution
+    assert decu.outputs["demand_pph"] == pytest.approx(320.0)
+    assert fms.outputs["flow_pph"] == pytest.approx(320.0, abs=1.0)
+    assert decu.outputs["fault"] == 0
+    st = result.stats
+    assert st.decode_errors == 0 and st.timeouts == 0
+    assert sum(v for k, v in st.e2e.items() if k not in ("OK", "INITIAL")) == 0
+
+
+def test_log_matches_run_statistics(demo: tuple[Any, Path]) -> None:
+    result, _ = demo
+    info = read_info(result.log_path)
+    counts = {c.topic: c.count for c in info.channels}
+    assert counts["/can/tx"] == result.stats.frames_out
+    assert counts["/can/rx"] == result.stats.frames_in
+    # plain mcap reader agrees
+    with open(result.log_path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    by_topic = {ch.topic: summary.statistics.channel_message_counts[cid] for cid, ch in summary.channels.items()}
+    assert by_topic["/can/tx"] == result.stats.frames_out
+    att = read_attachments(result.log_path)
+    assert "dbc/agt1500_emfs.dbc" in att and "config/emfs_fuel.yaml" in att
+    assert att["dbc/agt1500_emfs.dbc"] == (ROOT / "dbc" / "agt1500_emfs.dbc").read_bytes()
+    assert "run" in info.metadata and info.metadata["run"]["clock"] == "virtual"
+    # 30 s at 10 ms: 3000 DECU_FuelCmd frames, sent by the ecu role, received by the plant role
+    assert sum(1 for t, _, m in iter_messages(result.log_path, ["/signals/DECU_FuelCmd"])) == 3000
+    assert info.start_ns is not None and info.end_ns is not None
+    assert (info.end_ns - info.start_ns) == pytest.approx(30e9, abs=20e6)
+
+
+def signal_channels(path: Path) -> list[tuple[str, int, dict[str, Any]]]:
+    return [m for m in iter_messages(path) if m[0].startswith("/signals/")]
+
+
+def test_virtual_time_is_deterministic(demo: tuple[Any, Path], tmp_path: Path) -> None:
+    result, _ = demo
+    again = run(config_from(emfs_doc(), tmp_path, "demo_b"), tmp_path, "again.mcap")
+    a, b = signal_channels(result.log_path), signal_channels(again.log_path)
+    assert len(a) > 10_000
+    assert a == b
+
+
+def test_plant_alone_times_out_on_missing_ecu(tmp_path: Path) -> None:
+    cfg = config_from(emfs_doc(), tmp_path, "alone")
+    result = run(cfg, tmp_path, roles=["plant"], duration_s=1.0)
+    assert result.stats.timeouts >= 1
+    events = [m for t, _, m in [(x[0], x[1], x[2]) for x in iter_messages(result.log_path, ["/rig/events"])]]
+    assert any(e["kind"] == "timeout" and "DECU_FuelCmd" in e["text"] for e in events)
+
+
+def test_ecu_alone_reports_lost_flow_feedback(tmp_path: Path) -> None:
+    doc = emfs_doc()
+    # the DECU is asked to run by rest-bus frames of a bench without a plant
+    doc["roles"]["bench"] = {"rest_bus": {"RIG_Operator": {"PowerLeverAngle": 40.0, "EngineRunRequest": 1}}}
+    cfg = config_from(doc, tmp_path, "ecu_alone")
+    result = run(cfg, tmp_path, roles=["ecu", "bench"], duration_s=1.0)
+    assert result.nodes["decu"].outputs["fault"] == 5  # FuelFlowFeedbackLost
+
+
+class Corrupter(Model):
+    """Test-only node: at t >= 2 s, sends EMFS_Fuel frames with a bad CRC on its own bus handle."""
+
+    OUTPUTS: ClassVar[dict[str, Port]] = {}
+    channel = "corrupt"
+
+    def reset(self) -> None:
+        self.bus = can.Bus(interface="virtual", channel=self.channel)
+
+    def step(self, t: float, dt: float) -> None:
+        if 2.0 <= t < 2.5 and round(t * 1000) % 10 == 5:
+            self.bus.send(can.Message(arbitration_id=0x202, is_extended_id=False, data=bytes(8)))
+
+
+def test_e2e_crc_errors_are_counted_and_logged(tmp_path: Path) -> None:
+    doc = emfs_doc()
+    doc["nodes"]["bad"] = {"model": "test_loop:Corrupter"}
+    doc["roles"]["attacker"] = {"nodes": ["bad"]}
+    Corrupter.channel = "e2e_case"
+    cfg = config_from(doc, tmp_path, "e2e_case")
+    result = run(cfg, tmp_path, duration_s=4.0)
+    assert result.stats.e2e["CRC_ERROR"] == 50
+    events = [m for _, _, m in iter_messages(result.log_path, ["/rig/events"])]
+    assert any(e["kind"] == "e2e" and "CRC_ERROR" in e["text"] for e in events)
+
+
+def test_out_of_range_output_is_one_line_error(tmp_path: Path) -> None:
+    doc = emfs_doc()
+    doc["nodes"]["operator"]["params"]["outputs"]["pla_deg"]["points"] = [[0, 10], [1, 150]]
+    cfg = config_from(doc, tmp_path, "oor")
+    with pytest.raises(RunError) as err:
+        run(cfg, tmp_path, duration_s=2.0)
+    text = str(err.value)
+    assert "\n" not in text
+    assert 'Expected signal "PowerLeverAngle" value less than or equal to 120' in text
+    assert 'node "operator"' in text
+    # the log written up to the failure stays readable
+    assert read_info(tmp_path / "run.mcap").message_count > 0
+
+
+def test_out_of_range_clamp_mode(tmp_path: Path) -> None:
+    doc = emfs_doc()
+    doc["out_of_range"] = "clamp"
+    doc["nodes"]["operator"]["params"]["outputs"]["pla_deg"]["points"] = [[0, 10], [1, 150]]
+    result = run(config_from(doc, tmp_path, "clamp"), tmp_path, duration_s=8.0)
+    assert result.nodes["decu"].outputs["demand_pph"] == pytest.approx(1000.0)  # PLA 120 deg
+
+
+@pytest.mark.parametrize(
+    ("edit", "needle"),
+    [
+        (lambda d: d["nodes"]["fms"]["inputs"].update(command_v="DECU_FuelCmd.NoSuchSignal"),
+         'unknown signal "NoSuchSignal" in message "DECU_FuelCmd"'),
+        (lambda d: d["nodes"]["fms"]["inputs"].update(command_v="NoSuchMessage.X"), 'unknown message "NoSuchMessage"'),
+        (lambda d: d["nodes"]["fms"]["inputs"].update(no_port="DECU_FuelCmd.FuelMeterCmd"), 'has no input "no_port"'),
+        (lambda d: d["nodes"]["fms"].update(model="nope.nothing"), 'unknown model "nope.nothing"'),
+        (lambda d: d["nodes"]["decu"].update(period_us=1500), "integer multiple of the base period"),
+        (lambda d: d.update(colour="blue"), "unknown key(s) colour"),
+    ],
+)
+def test_config_errors_are_one_line(tmp_path: Path, edit: Any, needle: str) -> None:
+    doc = emfs_doc()
+    edit(doc)
+    with pytest.raises(ConfigError) as err:
+        cfg = config_from(doc, tmp_path, "cfgerr")
+        Rig(cfg, clock=VirtualClock(), log_path=False).close()
+    assert needle in str(err.value)
+    assert "\n" not in str(err.value)
+    assert "emfs_fuel.yaml" in str(err.value)
+
+
+def test_yaml_syntax_error_names_file_and_line(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: x\nnodes: [unclosed\n")
+    with pytest.raises(ConfigError) as err:
+        load_config(bad)
+    assert str(bad) in str(err.value) and "line" in str(err.value) and "\n" not in str(err.value)
+
+
+class ThreadBomb(Model):
+    """Test-only node: starts a thread that raises at t = 0.5 s."""
+
+    def step(self, t: float, dt: float) -> None:
+        if abs(t - 0.5) < dt / 2:
+            th = threading.Thread(target=self._boom, name="bomb")
+            th.start()
+            th.join()
+
+    @staticmethod
+    def _boom() -> None:
+        raise ValueError("pressure sensor thread died")
+
+
+def test_thread_failure_stops_the_run(tmp_path: Path) -> None:
+    doc = emfs_doc()
+    doc["nodes"]["bomb"] = {"model": "test_loop:ThreadBomb"}
+    doc["roles"]["plant"]["nodes"].append("bomb")
+    with pytest.raises(RunError, match="thread bomb failed: ValueError: pressure sensor thread died"):
+        run(config_from(doc, tmp_path, "bomb"), tmp_path, duration_s=2.0)
+    assert read_info(tmp_path / "run.mcap").complete
+
+
+class CtrlC(Model):
+    """Test-only node: the operator presses Ctrl-C at t = 1 s."""
+
+    def step(self, t: float, dt: float) -> None:
+        if abs(t - 1.0) < dt / 2:
+            os.kill(os.getpid(), signal.SIGINT)
+
+
+def test_ctrl_c_stops_cleanly_with_a_valid_log(tmp_path: Path) -> None:
+    doc = emfs_doc()
+    doc["nodes"]["ctrlc"] = {"model": "test_loop:CtrlC"}
+    doc["roles"]["plant"]["nodes"].append("ctrlc")
+    result = run(config_from(doc, tmp_path, "ctrlc"), tmp_path, duration_s=5.0)
+    assert result.stats.stopped_by == "SIGINT"
+    assert result.stats.cycles == pytest.approx(1001, abs=2)
+    info = read_info(tmp_path / "run.mcap")
+    assert info.complete
+    assert {c.topic: c.count for c in info.channels}["/can/tx"] == result.stats.frames_out
+
+
+def test_close_twice_is_safe(tmp_path: Path) -> None:
+    rig = Rig(config_from(emfs_doc(), tmp_path, "close2"), clock=VirtualClock(), log_path=tmp_path / "c.mcap")
+    rig.close()
+    rig.close()
+    with pytest.raises(RunError):
+        rig.run(1000)
