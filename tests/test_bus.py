@@ -451,3 +451,23 @@ def test_udp_multicast_channel_checked_before_opening(
     with pytest.raises(BusError) as exc:
         open_bus(spec)
     assert needle in one_line(exc)
+
+
+# -- SocketCAN (deselected by default: needs a vcan0, e.g. natively or in the VM) ------------------
+
+
+@pytest.mark.socketcan
+def test_socketcan_vcan0_kernel_filters() -> None:
+    with (
+        open_bus("socketcan:vcan0 fd=true") as tx,
+        open_bus("vcan:vcan0", fd=True, can_filters=filters_for([(0x55, False)])) as rx,
+    ):
+        assert rx.kernel_filtering and rx.is_fd and rx.interface == "socketcan"
+        for ident in (0x54, 0x55, 0x56):
+            tx.send(frame(ident))
+        time.sleep(0.05)
+        assert [m.arbitration_id for m in rx.drain()] == [0x55]
+        rx.set_filters(None)
+        tx.send(can.Message(arbitration_id=0x77, data=bytes(64), is_fd=True))
+        got = rx.recv(1.0)
+        assert got is not None and got.is_fd and len(got.data) == 64
