@@ -396,9 +396,9 @@ class _Checker:
 
     def check_layout(self, message: Message) -> None:
         """Signals inside the payload and not overlapping (multiplexed ones are skipped)."""
-        owner: dict[int, str] = {}
+        owner: dict[int, tuple[int, str]] = {}
         size = 8 * message.length
-        for signal in message.signals:
+        for index, signal in enumerate(message.signals):
             bits = _signal_bits(signal)
             if any(not 0 <= bit < size for bit in bits):
                 self.add(
@@ -411,12 +411,12 @@ class _Checker:
             if signal.multiplexer_ids:
                 continue
             for bit in bits:
-                other = owner.setdefault(bit, signal.name)
-                if other != signal.name:
+                other_index, other_name = owner.setdefault(bit, (index, signal.name))
+                if other_index != index:
                     self.add(
                         message.name,
                         signal.name,
-                        f'overlaps signal "{other}" at bit {bit}',
+                        f'overlaps signal "{other_name}" at bit {bit}',
                     )
                     break
 
