@@ -607,6 +607,8 @@ def open_bus(
         cause = _describe(exc)
         if not isinstance(exc, can.CanError | OSError | ValueError):
             cause = f"{type(exc).__name__}: {cause} (driver library missing?)"
+        if isinstance(exc, can.CanInterfaceNotImplementedError):
+            cause += " (interface driver or Python package missing)"
         if isinstance(exc, OSError) and exc.errno == errno.EAFNOSUPPORT:
             cause += " (this kernel has no such socket family, e.g. no SocketCAN)"
         raise BusError(f"Cannot open CAN bus {parsed}: {cause}") from exc

@@ -65,6 +65,7 @@ def test_default_group_is_ipv4_multicast() -> None:
 
 @pytest.mark.netns
 def test_netns_has_only_lo_and_passes_the_guard() -> None:
+    pytest.importorskip("msgpack", reason="python-can's udp_multicast needs msgpack")
     code = (
         "from rig import netns; from rig.bus import open_bus; import can;"
         "assert netns.in_private_netns(), netns.net_interfaces();"
