@@ -1,0 +1,953 @@
+"""MCAP run-log writer, built for the rig's 1 kHz loop thread.
+
+One file per run, self-contained and readable by Foxglove: CAN frames, decoded signals,
+node values, loop statistics and events as JSON messages with jsonschema schemas (see
+:mod:`rig.log.schemas` for the channel layout), plus the DBC files / rig config as
+attachments and run metadata.
+
+Speed
+    The MCAP records are serialised here with precompiled :mod:`struct` formats rather
+    than through ``mcap.writer.Writer`` (which builds a dataclass and several BytesIO
+    writes per message). A frame's JSON is formatted directly from precomputed pieces
+    (no ``json.dumps``, base64 via ``binascii.b2a_base64``); signal/node samples use a
+    per-message ``%r`` template while their keys and value types stay the same. The
+    output is plain MCAP: ``mcap.reader.make_reader`` reads it (the tests check this).
+
+Chunks
+    Messages are appended to an in-memory chunk; when it reaches ``chunk_size`` bytes
+    (uncompressed) it is compressed, written together with its message indexes and the
+    file is flushed to the OS. That happens inside the calling (loop) thread, so the
+    call that closes a chunk is slower: ``chunk_close_max_ns`` / ``chunk_close_total_ns``
+    record it (``bench/bench_log.py`` measures zstd vs lz4).
+
+Stopping
+    * ``close()`` (or the context manager, or the loop's ``finally``) writes the last
+      chunk, the summary and the footer. Ctrl-C in the thread that writes is safe: every
+      call commits its state in one step, so a KeyboardInterrupt between bytecodes
+      leaves nothing half-written that ``close()`` would trip on, and a chunk whose file
+      write was interrupted is cut off and written again.
+    * SIGKILL / power loss: no summary and no footer. Every chunk that was completed
+      before is on disk (the file is flushed after each chunk, not fsynced), and
+      :mod:`rig.log.reader` recovers them by scanning; the messages of the chunk being
+      built are lost (at most ``chunk_size`` bytes). ``flush()`` closes the current
+      chunk early when the loop wants a bound on that loss in time.
+
+Not thread-safe: one thread (the loop) writes; others must hand their data to it.
+"""
+
+from __future__ import annotations
+
+import binascii
+import itertools
+import json
+import math
+import os
+import struct
+import sys
+import time
+import zlib
+from array import array
+from collections.abc import Callable, Mapping
+from json.encoder import encode_basestring
+from pathlib import Path
+from types import TracebackType
+from typing import Any, Final
+
+from rig.errors import LogError
+from rig.log.schemas import (
+    EVENT_SCHEMA,
+    FRAME_SCHEMA,
+    MESSAGE_ENCODING,
+    SCHEMA_ENCODING,
+    SCHEMA_EVENT,
+    SCHEMA_FRAME,
+    SCHEMA_NODE_PREFIX,
+    SCHEMA_SIGNALS_PREFIX,
+    SCHEMA_STATS,
+    TOPIC_EVENTS,
+    TOPIC_NODES_PREFIX,
+    TOPIC_RX,
+    TOPIC_SIGNALS_PREFIX,
+    TOPIC_STATS,
+    TOPIC_TX,
+    node_schema,
+    schema_bytes,
+    signals_schema,
+    stats_schema,
+)
+
+MAGIC: Final = b"\x89MCAP0\r\n"
+
+# MCAP opcodes (spec v0)
+OP_HEADER: Final = 0x01
+OP_FOOTER: Final = 0x02
+OP_SCHEMA: Final = 0x03
+OP_CHANNEL: Final = 0x04
+OP_MESSAGE: Final = 0x05
+OP_CHUNK: Final = 0x06
+OP_MESSAGE_INDEX: Final = 0x07
+OP_CHUNK_INDEX: Final = 0x08
+OP_ATTACHMENT: Final = 0x09
+OP_ATTACHMENT_INDEX: Final = 0x0A
+OP_STATISTICS: Final = 0x0B
+OP_METADATA: Final = 0x0C
+OP_METADATA_INDEX: Final = 0x0D
+OP_SUMMARY_OFFSET: Final = 0x0E
+OP_DATA_END: Final = 0x0F
+
+COMPRESSIONS: Final = ("zstd", "lz4", "none")
+ZSTD_LEVEL: Final = 1  # level 1 vs 3: ~same ratio on CAN JSON, markedly faster chunk close
+MIN_CHUNK_SIZE: Final = 1024
+MAX_CHUNK_SIZE: Final = 64 * 1024 * 1024
+MAX_TIME_NS: Final = 2**64 - 1
+FD_LENGTHS: Final = frozenset((0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64))
+
+_REC = struct.Struct("<BQ")  # opcode, record length
+# opcode, record length, channel id, sequence, log_time, publish_time
+_MSG = struct.Struct("<BQHIQQ")
+_MSG_FIXED: Final = 22  # bytes of a Message record body before its data
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+_B2A = binascii.b2a_base64
+_BIG_ENDIAN: Final = sys.byteorder == "big"
+
+_FLAG_NAMES = ("extended", "fd", "error", "remote", "brs", "esi")
+# (extended, fd, error, remote, brs, esi) -> the JSON fragment of the six booleans
+_FLAGS: dict[tuple[bool, ...], bytes] = {
+    combo: ",".join(
+        f'"{name}":{"true" if on else "false"}' for name, on in zip(_FLAG_NAMES, combo, strict=True)
+    ).encode()
+    for combo in itertools.product((False, True), repeat=6)
+}
+_FRAME_JSON = b'{"bus":%b,"id":%d,%b,"dlc":%d,"data":"%b","message":%b}'
+
+_STRICT_JSON = json.JSONEncoder(allow_nan=False, separators=(",", ":"), check_circular=False)
+_FLOAT_REPR = float.__repr__
+
+
+def _s(value: str) -> bytes:
+    """MCAP string: uint32 byte length + UTF-8."""
+    raw = value.encode()
+    return _U32.pack(len(raw)) + raw
+
+
+def _map(mapping: Mapping[str, str]) -> bytes:
+    """MCAP Map<string, string>: uint32 byte length + key/value strings."""
+    body = b"".join(_s(k) + _s(v) for k, v in mapping.items())
+    return _U32.pack(len(body)) + body
+
+
+def _record(opcode: int, body: bytes) -> bytes:
+    return _REC.pack(opcode, len(body)) + body
+
+
+def _json_value(value: Any) -> str:
+    """One value as JSON text; non-finite floats become null (JSON has no NaN)."""
+    kind = type(value)
+    if kind is float:
+        return _FLOAT_REPR(value) if value - value == 0.0 else "null"
+    if kind is bool:
+        return "true" if value else "false"
+    if kind is int:
+        return str(value)
+    if kind is str:
+        return encode_basestring(value)
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, int):
+        return str(int(value))
+    if isinstance(value, float):
+        return _json_value(float(value))
+    if isinstance(value, str):
+        return encode_basestring(str(value))
+    if value is None:
+        return "null"
+    item = getattr(value, "item", None)  # numpy scalar
+    if callable(item):
+        return _json_value(item())
+    name = getattr(value, "name", None)  # cantools NamedSignalValue
+    if isinstance(name, str) and hasattr(value, "value"):
+        return encode_basestring(name)
+    raise TypeError(type(value).__name__)
+
+
+def _plain(value: Any) -> Any:
+    """A JSON-able copy of ``value``: non-finite floats -> None, numpy -> Python, tuples -> lists."""
+    if isinstance(value, bool | int | str) or value is None:
+        return value
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    item = getattr(value, "item", None)
+    if callable(item):
+        return _plain(item())
+    name = getattr(value, "name", None)
+    if isinstance(name, str) and hasattr(value, "value"):
+        return name
+    raise TypeError(type(value).__name__)
+
+
+class _Channel:
+    """A registered channel; ``encode`` turns one sample mapping into JSON bytes."""
+
+    __slots__ = ("id", "keys", "template", "topic", "types")
+
+    def __init__(self, channel_id: int, topic: str) -> None:
+        self.id = channel_id
+        self.topic = topic
+        self.keys: tuple[str, ...] = ()
+        self.types: tuple[type, ...] = ()
+        self.template: str | None = None
+
+    def encode(self, values: Mapping[str, Any]) -> bytes:
+        vals = tuple(values.values())
+        types = tuple(map(type, vals))
+        keys = tuple(values)
+        if self.template is not None and types == self.types and keys == self.keys:
+            try:
+                total = sum(vals)
+                if total - total == 0:  # all finite
+                    return (self.template % vals).encode()
+            except OverflowError:
+                pass
+        elif keys and all(t is float or t is int for t in types):
+            # (re)build the fast template for this key/type layout
+            self.keys, self.types = keys, types
+            self.template = (
+                "{"
+                + ",".join(encode_basestring(str(k)).replace("%", "%%") + ":%r" for k in keys)
+                + "}"
+            )
+        parts = [
+            encode_basestring(str(k)) + ":" + _json_value(v)
+            for k, v in zip(keys, vals, strict=True)
+        ]
+        return ("{" + ",".join(parts) + "}").encode()
+
+
+class _Chunk:
+    """The chunk being built; replaced (never cleared) so a reset is one assignment."""
+
+    __slots__ = (
+        "buf",
+        "committed",
+        "compressed_size",
+        "end",
+        "length",
+        "message_index_length",
+        "message_index_offsets",
+        "offs",
+        "offset",
+        "start",
+        "times",
+        "totals",
+        "uncompressed_size",
+    )
+
+    def __init__(self, n_channels: int) -> None:
+        self.buf = bytearray()
+        self.committed = 0  # bytes of buf that hold complete, indexed messages
+        # per channel id (index 0 unused): log times and offsets of its messages in buf
+        self.times: list[array[int]] = [array("Q") for _ in range(n_channels + 1)]
+        self.offs: list[array[int]] = [array("Q") for _ in range(n_channels + 1)]
+        # filled in when the chunk is written
+        self.offset = 0
+        self.length = 0
+        self.start = 0
+        self.end = 0
+        self.compressed_size = 0
+        self.uncompressed_size = 0
+        self.message_index_offsets: dict[int, int] = {}
+        self.message_index_length = 0
+        # channel id -> (count, first_ns, last_ns) over all chunks up to this one
+        self.totals: dict[int, tuple[int, int, int]] = {}
+
+
+class RunLogWriter:
+    """Write one rig run to an MCAP file (context manager; ``close()`` is safe twice).
+
+    ``compression`` is ``"zstd"`` (default, level 1), ``"lz4"`` or ``"none"``;
+    ``chunk_size`` is the uncompressed chunk size in bytes; ``profile`` goes into the
+    MCAP header. Times are integer nanoseconds (``log_time_ns``); the record's
+    publish_time is the same value. After ``close()`` every write raises
+    :class:`~rig.errors.LogError`.
+    """
+
+    def __init__(
+        self,
+        path: str | Path,
+        *,
+        compression: str = "zstd",
+        chunk_size: int = 512 * 1024,
+        profile: str = "rig",
+    ) -> None:
+        self.path = Path(path)
+        self._name = str(path)
+        if compression not in COMPRESSIONS:
+            raise LogError(
+                f"{self._name}: compression must be one of {', '.join(COMPRESSIONS)}, "
+                f"got {compression!r}"
+            )
+        if (
+            not isinstance(chunk_size, int)
+            or isinstance(chunk_size, bool)
+            or not MIN_CHUNK_SIZE <= chunk_size <= MAX_CHUNK_SIZE
+        ):
+            raise LogError(
+                f"{self._name}: chunk_size must be an int in {MIN_CHUNK_SIZE}..{MAX_CHUNK_SIZE} "
+                f"bytes, got {chunk_size!r}"
+            )
+        if not isinstance(profile, str):
+            raise LogError(f"{self._name}: profile must be a str, got {profile!r}")
+        self.compression = compression
+        self.chunk_size = chunk_size
+        self._compress_name = "" if compression == "none" else compression
+        self._compress: Callable[[bytes | bytearray], bytes] = _make_compressor(compression)
+
+        self._closed = False
+        self._pos = 0  # bytes of the file known to be completely written
+        self._schemas: list[tuple[int, bytes]] = []  # (id, Schema record)
+        self._channels: list[_Channel] = []  # index = channel id - 1
+        self._channel_records: list[bytes] = []
+        self._signals: dict[str, _Channel] = {}
+        self._nodes: dict[str, _Channel] = {}
+        self._stats_channel: _Channel | None = None
+        self._json_str: dict[str, bytes] = {}
+        self._attachment_index: list[bytes] = []
+        self._metadata_index: list[bytes] = []
+        self._done: list[_Chunk] = []
+        self.chunk_close_max_ns = 0
+        self.chunk_close_total_ns = 0
+
+        try:
+            self._f = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        except OSError as exc:
+            raise LogError(f"{self._name}: cannot create log file: {exc.strerror or exc}") from None
+        self._chunk = _Chunk(0)
+        try:
+            from rig import __version__
+
+            library = f"hil-rig {__version__} rig.log"
+            self._write(MAGIC, _record(OP_HEADER, _s(profile) + _s(library)))
+            frame_schema = self._add_schema(SCHEMA_FRAME, FRAME_SCHEMA)
+            self._rx = self._add_channel(TOPIC_RX, frame_schema, {"direction": "rx"})
+            self._tx = self._add_channel(TOPIC_TX, frame_schema, {"direction": "tx"})
+            self._events = self._add_channel(
+                TOPIC_EVENTS, self._add_schema(SCHEMA_EVENT, EVENT_SCHEMA)
+            )
+            self._f.flush()
+        except OSError as exc:
+            self._f.close()
+            raise LogError(f"{self._name}: cannot write log file: {exc.strerror or exc}") from None
+
+    # ------------------------------------------------------------------ context manager
+    def __enter__(self) -> RunLogWriter:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    @property
+    def closed(self) -> bool:
+        return self._closed
+
+    # ------------------------------------------------------------------ low level
+    def _write(self, *parts: bytes | bytearray) -> None:
+        """Append to the file; ``_pos`` only advances once every part is written."""
+        f = self._f
+        n = 0
+        for part in parts:
+            f.write(part)
+            n += len(part)
+        self._pos += n
+
+    def _closed_error(self, what: str) -> LogError:
+        return LogError(f"{self._name}: cannot write {what}: the log is closed")
+
+    def _add_schema(self, name: str, schema: Mapping[str, Any]) -> int:
+        schema_id = len(self._schemas) + 1
+        data = schema_bytes(schema)
+        rec = _record(
+            OP_SCHEMA,
+            struct.pack("<H", schema_id)
+            + _s(name)
+            + _s(SCHEMA_ENCODING)
+            + _U32.pack(len(data))
+            + data,
+        )
+        self._write(rec)
+        self._schemas.append((schema_id, rec))
+        return schema_id
+
+    def _add_channel(
+        self, topic: str, schema_id: int, metadata: Mapping[str, str] | None = None
+    ) -> _Channel:
+        channel_id = len(self._channels) + 1
+        if channel_id > 0xFFFF:
+            raise LogError(f"{self._name}: too many channels (limit 65535) for topic {topic!r}")
+        rec = _record(
+            OP_CHANNEL,
+            struct.pack("<HH", channel_id, schema_id)
+            + _s(topic)
+            + _s(MESSAGE_ENCODING)
+            + _map(metadata or {}),
+        )
+        self._write(rec)
+        channel = _Channel(channel_id, topic)
+        # the current chunk gets the new channel's index arrays before it is listed
+        self._chunk.times.append(array("Q"))
+        self._chunk.offs.append(array("Q"))
+        self._channel_records.append(rec)
+        self._channels.append(channel)
+        return channel
+
+    def _object_channel(
+        self, topic: str, schema_name: str, schema: Mapping[str, Any], what: str
+    ) -> _Channel:
+        if self._closed:
+            raise self._closed_error(what)
+        try:
+            return self._add_channel(topic, self._add_schema(schema_name, schema))
+        except OSError as exc:
+            raise LogError(f"{self._name}: cannot write {what}: {exc.strerror or exc}") from None
+
+    def _put(self, channel: _Channel, log_time_ns: int, payload: bytes, what: str) -> None:
+        """Append one Message record to the current chunk (one-step commit)."""
+        chunk = self._chunk
+        buf = chunk.buf
+        off = len(buf)
+        try:
+            buf += (
+                _MSG.pack(
+                    OP_MESSAGE, _MSG_FIXED + len(payload), channel.id, 0, log_time_ns, log_time_ns
+                )
+                + payload
+            )
+        except struct.error:
+            raise self._time_error(what, log_time_ns) from None
+        chunk.times[channel.id].append(log_time_ns)
+        chunk.offs[channel.id].append(off)
+        chunk.committed = len(buf)
+        if len(buf) >= self.chunk_size:
+            self._finish_chunk()
+
+    def _time_error(self, what: str, log_time_ns: object) -> LogError:
+        return LogError(
+            f"{self._name}: {what} log_time_ns must be an int in 0..{MAX_TIME_NS}, "
+            f"got {log_time_ns!r}"
+        )
+
+    def _json_string(self, text: str) -> bytes:
+        cached = self._json_str.get(text)
+        if cached is None:
+            if not isinstance(text, str):
+                raise LogError(f"{self._name}: frame channel/message must be a str, got {text!r}")
+            cached = self._json_str[text] = encode_basestring(text).encode()
+        return cached
+
+    def _finish_chunk(self) -> None:
+        """Compress and write the current chunk with its message indexes, then flush."""
+        chunk = self._chunk
+        if self._done and self._done[-1] is chunk:  # interrupted right after the commit
+            self._chunk = _Chunk(len(self._channels))
+            return
+        committed = chunk.committed
+        buf = chunk.buf
+        if len(buf) > committed:
+            del buf[committed:]
+        used: list[tuple[int, array[int], array[int]]] = []
+        for cid in range(1, len(chunk.offs)):
+            offs, times = chunk.offs[cid], chunk.times[cid]
+            n = len(offs)
+            while n and offs[n - 1] >= committed:
+                n -= 1
+            if n < len(offs):
+                del offs[n:]
+            if len(times) > n:
+                del times[n:]
+            if n:
+                used.append((cid, times, offs))
+        if not used:
+            return
+        t0 = time.perf_counter_ns()
+        crc = zlib.crc32(buf)
+        compressed = self._compress(buf)
+        start = min(min(t) for _, t, _ in used)
+        end = max(max(t) for _, t, _ in used)
+        body_head = (
+            struct.pack("<QQQI", start, end, len(buf), crc)
+            + _s(self._compress_name)
+            + _U64.pack(len(compressed))
+        )
+        chunk_head = _REC.pack(OP_CHUNK, len(body_head) + len(compressed)) + body_head
+        chunk_offset = self._pos
+        pos = chunk_offset + len(chunk_head) + len(compressed)
+        totals = dict(self._done[-1].totals) if self._done else {}
+        index_offsets: dict[int, int] = {}
+        index_records: list[bytes] = []
+        for cid, times, offs in used:
+            n = len(times)
+            pairs = array("Q", bytes(16 * n))
+            pairs[0::2] = times
+            pairs[1::2] = offs
+            if _BIG_ENDIAN:
+                pairs.byteswap()
+            rec = _REC.pack(OP_MESSAGE_INDEX, 6 + 16 * n) + struct.pack("<HI", cid, 16 * n)
+            index_offsets[cid] = pos
+            index_records.append(rec)
+            index_records.append(pairs.tobytes())
+            pos += len(rec) + 16 * n
+            tmin, tmax = min(times), max(times)
+            prev = totals.get(cid)
+            totals[cid] = (
+                (n, tmin, tmax)
+                if prev is None
+                else (prev[0] + n, min(prev[1], tmin), max(prev[2], tmax))
+            )
+        try:
+            self._write(chunk_head, compressed, *index_records)
+            self._f.flush()
+        except OSError as exc:
+            raise LogError(f"{self._name}: cannot write chunk: {exc.strerror or exc}") from None
+        chunk.offset = chunk_offset
+        chunk.length = len(chunk_head) + len(compressed)
+        chunk.start, chunk.end = start, end
+        chunk.compressed_size = len(compressed)
+        chunk.uncompressed_size = len(buf)
+        chunk.message_index_offsets = index_offsets
+        chunk.message_index_length = pos - chunk_offset - chunk.length
+        chunk.totals = totals
+        self._done.append(chunk)  # commit
+        self._chunk = _Chunk(len(self._channels))
+        chunk.buf = bytearray()
+        chunk.times = chunk.offs = []
+        dt = time.perf_counter_ns() - t0
+        self.chunk_close_total_ns += dt
+        if dt > self.chunk_close_max_ns:
+            self.chunk_close_max_ns = dt
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def counts(self) -> dict[str, int]:
+        """Messages written so far per topic (including the chunk being built)."""
+        totals = self._done[-1].totals if self._done else {}
+        chunk = self._chunk
+        out: dict[str, int] = {}
+        for channel in self._channels:
+            cid = channel.id
+            done = totals.get(cid, (0, 0, 0))[0]
+            current = len(chunk.offs[cid]) if cid < len(chunk.offs) else 0
+            out[channel.topic] = done + current
+        return out
+
+    @property
+    def chunk_count(self) -> int:
+        """Chunks written to the file so far."""
+        return len(self._done)
+
+    def frame(
+        self,
+        log_time_ns: int,
+        direction: str,
+        arbitration_id: int,
+        data: bytes,
+        *,
+        is_extended: bool = False,
+        is_fd: bool = False,
+        is_error: bool = False,
+        is_remote: bool = False,
+        bitrate_switch: bool = False,
+        error_state_indicator: bool = False,
+        dlc: int | None = None,
+        channel: str = "can0",
+        message: str | None = None,
+    ) -> None:
+        """Log one CAN frame on ``/can/rx`` or ``/can/tx`` (``direction`` "rx"/"tx").
+
+        ``dlc`` is only needed for remote frames (requested length); otherwise it is
+        ``len(data)``. ``message`` is the DBC message name when known.
+        """
+        if self._closed:
+            raise self._closed_error("frame")
+        if direction == "rx":
+            chan = self._rx
+        elif direction == "tx":
+            chan = self._tx
+        else:
+            raise LogError(f'{self._name}: frame direction must be "rx" or "tx", got {direction!r}')
+        try:
+            n = len(data)
+        except TypeError:
+            raise LogError(
+                f"{self._name}: frame {_hex(arbitration_id)} data must be bytes, got {type(data).__name__}"
+            ) from None
+        if is_fd:
+            if n not in FD_LENGTHS or is_remote:
+                raise LogError(
+                    f"{self._name}: CAN FD frame {_hex(arbitration_id)} must have a length in "
+                    f"{sorted(FD_LENGTHS)} and no RTR, got {n} bytes remote={bool(is_remote)}"
+                )
+        elif n > 8:
+            raise LogError(
+                f"{self._name}: classic CAN frame {_hex(arbitration_id)} has at most 8 data bytes, got {n}"
+            )
+        limit = 0x1FFFFFFF if is_extended or is_error else 0x7FF
+        if not 0 <= arbitration_id <= limit:
+            raise LogError(
+                f"{self._name}: frame arbitration_id must be in 0..0x{limit:X} "
+                f"(extended={bool(is_extended)}), got {arbitration_id!r}"
+            )
+        if dlc is None:
+            dlc = n
+        elif not (is_remote and 0 <= dlc <= 8):
+            raise LogError(
+                f"{self._name}: frame {_hex(arbitration_id)} dlc may only be given for a remote "
+                f"frame, 0..8, got {dlc!r}"
+            )
+        flags = _FLAGS.get(
+            (is_extended, is_fd, is_error, is_remote, bitrate_switch, error_state_indicator)
+        )
+        if flags is None:
+            flags = _FLAGS[
+                (
+                    bool(is_extended),
+                    bool(is_fd),
+                    bool(is_error),
+                    bool(is_remote),
+                    bool(bitrate_switch),
+                    bool(error_state_indicator),
+                )
+            ]
+        bus = self._json_str.get(channel) or self._json_string(channel)
+        name = (
+            b"null"
+            if message is None
+            else (self._json_str.get(message) or self._json_string(message))
+        )
+        try:
+            payload = _FRAME_JSON % (
+                bus,
+                arbitration_id,
+                flags,
+                dlc,
+                _B2A(data, newline=False),
+                name,
+            )
+        except TypeError:
+            raise LogError(
+                f"{self._name}: frame {_hex(arbitration_id)} needs an int id and bytes data, "
+                f"got {type(arbitration_id).__name__} and {type(data).__name__}"
+            ) from None
+        # inlined _put
+        chunk = self._chunk
+        buf = chunk.buf
+        off = len(buf)
+        try:
+            buf += (
+                _MSG.pack(
+                    OP_MESSAGE, _MSG_FIXED + len(payload), chan.id, 0, log_time_ns, log_time_ns
+                )
+                + payload
+            )
+        except struct.error:
+            raise self._time_error("frame", log_time_ns) from None
+        chunk.times[chan.id].append(log_time_ns)
+        chunk.offs[chan.id].append(off)
+        chunk.committed = len(buf)
+        if len(buf) >= self.chunk_size:
+            self._finish_chunk()
+
+    def signals(
+        self, log_time_ns: int, message: str, values: Mapping[str, float | int | str]
+    ) -> None:
+        """Log one decoded instance of ``message`` on ``/signals/<message>``.
+
+        The channel and its schema (signal names as number/string fields) are created on
+        the first call for that message. Non-finite floats are stored as null.
+        """
+        chan = self._signals.get(message)
+        if chan is None:
+            if not isinstance(message, str) or not message:
+                raise LogError(
+                    f"{self._name}: signals message name must be a non-empty str, got {message!r}"
+                )
+            chan = self._signals[message] = self._object_channel(
+                TOPIC_SIGNALS_PREFIX + message,
+                SCHEMA_SIGNALS_PREFIX + message,
+                signals_schema(message, values),
+                f"signals of {message}",
+            )
+        elif self._closed:
+            raise self._closed_error(f"signals of {message}")
+        try:
+            payload = chan.encode(values)
+        except (TypeError, AttributeError) as exc:
+            raise LogError(
+                f"{self._name}: signals of {message} must map str to number/str, got a {exc}"
+            ) from None
+        self._put(chan, log_time_ns, payload, f"signals of {message}")
+
+    def node(
+        self, log_time_ns: int, node: str, values: Mapping[str, float | int | str | bool]
+    ) -> None:
+        """Log one sample of a node's outputs/state on ``/nodes/<node>``."""
+        chan = self._nodes.get(node)
+        if chan is None:
+            if not isinstance(node, str) or not node:
+                raise LogError(f"{self._name}: node name must be a non-empty str, got {node!r}")
+            chan = self._nodes[node] = self._object_channel(
+                TOPIC_NODES_PREFIX + node,
+                SCHEMA_NODE_PREFIX + node,
+                node_schema(node, values),
+                f"node {node}",
+            )
+        elif self._closed:
+            raise self._closed_error(f"node {node}")
+        try:
+            payload = chan.encode(values)
+        except (TypeError, AttributeError) as exc:
+            raise LogError(
+                f"{self._name}: node {node} values must map str to bool/number/str, got a {exc}"
+            ) from None
+        self._put(chan, log_time_ns, payload, f"node {node}")
+
+    def stats(self, log_time_ns: int, stats: Mapping[str, Any]) -> None:
+        """Log a loop statistics sample (a JSON-able nested mapping) on ``/rig/stats``."""
+        chan = self._stats_channel
+        if chan is None:
+            if not isinstance(stats, Mapping):
+                raise LogError(f"{self._name}: stats must be a mapping, got {type(stats).__name__}")
+            chan = self._stats_channel = self._object_channel(
+                TOPIC_STATS,
+                SCHEMA_STATS,
+                stats_schema(_plain_or_error(self._name, "stats", stats)),
+                "stats",
+            )
+        elif self._closed:
+            raise self._closed_error("stats")
+        self._put(chan, log_time_ns, _dumps(self._name, "stats", stats), "stats")
+
+    def event(self, log_time_ns: int, kind: str, text: str, **fields: Any) -> None:
+        """Log an event on ``/rig/events``: ``kind`` e.g. "e2e", "timeout", "error", "info"."""
+        if self._closed:
+            raise self._closed_error(f"event {kind!r}")
+        if not isinstance(kind, str) or not isinstance(text, str):
+            raise LogError(f"{self._name}: event kind and text must be str, got {kind!r}, {text!r}")
+        record: dict[str, Any] = {"kind": kind, "text": text}
+        record.update(fields)
+        self._put(
+            self._events, log_time_ns, _dumps(self._name, f"event {kind}", record), f"event {kind}"
+        )
+
+    def add_metadata(self, name: str, data: Mapping[str, str]) -> None:
+        """Add a Metadata record (string key/values), e.g. run id, operator, git revision."""
+        if self._closed:
+            raise self._closed_error(f"metadata {name!r}")
+        if not isinstance(name, str):
+            raise LogError(f"{self._name}: metadata name must be a str, got {name!r}")
+        for key, value in data.items():
+            if not isinstance(key, str) or not isinstance(value, str):
+                raise LogError(
+                    f"{self._name}: metadata {name!r} must map str to str, got {key!r}: {value!r}"
+                )
+        rec = _record(OP_METADATA, _s(name) + _map(data))
+        offset = self._pos
+        try:
+            self._write(rec)
+        except OSError as exc:
+            raise LogError(
+                f"{self._name}: cannot write metadata {name!r}: {exc.strerror or exc}"
+            ) from None
+        self._metadata_index.append(
+            _record(OP_METADATA_INDEX, struct.pack("<QQ", offset, len(rec)) + _s(name))
+        )
+
+    def add_attachment(
+        self, name: str, data: bytes, *, media_type: str = "text/plain", log_time_ns: int = 0
+    ) -> None:
+        """Add a file (DBC, rig config, ...) as an Attachment record."""
+        what = f"attachment {name!r}"
+        if self._closed:
+            raise self._closed_error(what)
+        if not isinstance(name, str) or not isinstance(media_type, str):
+            raise LogError(
+                f"{self._name}: {what} name and media_type must be str, got {media_type!r}"
+            )
+        if not isinstance(data, bytes | bytearray | memoryview):
+            raise LogError(f"{self._name}: {what} data must be bytes, got {type(data).__name__}")
+        raw = bytes(data)
+        try:
+            body = (
+                struct.pack("<QQ", log_time_ns, log_time_ns)
+                + _s(name)
+                + _s(media_type)
+                + _U64.pack(len(raw))
+                + raw
+            )
+        except struct.error:
+            raise self._time_error(what, log_time_ns) from None
+        rec = _record(OP_ATTACHMENT, body + _U32.pack(zlib.crc32(body)))
+        offset = self._pos
+        try:
+            self._write(rec)
+        except OSError as exc:
+            raise LogError(f"{self._name}: cannot write {what}: {exc.strerror or exc}") from None
+        self._attachment_index.append(
+            _record(
+                OP_ATTACHMENT_INDEX,
+                struct.pack("<QQQQQ", offset, len(rec), log_time_ns, log_time_ns, len(raw))
+                + _s(name)
+                + _s(media_type),
+            )
+        )
+
+    def flush(self) -> None:
+        """Write the chunk being built now (bounds what a SIGKILL can lose) and flush."""
+        if self._closed:
+            raise self._closed_error("flush")
+        self._finish_chunk()
+        try:
+            self._f.flush()
+        except OSError as exc:
+            raise LogError(f"{self._name}: cannot flush: {exc.strerror or exc}") from None
+
+    def close(self) -> None:
+        """Write the last chunk, the summary and the footer; safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            try:
+                f = self._f
+                if f.tell() != self._pos:  # a write was interrupted: cut its partial bytes
+                    f.seek(self._pos)
+                    f.truncate()
+                self._finish_chunk()
+                self._write_summary()
+                f.flush()
+                os.fsync(f.fileno())
+            finally:
+                self._f.close()
+        except OSError as exc:
+            raise LogError(f"{self._name}: cannot finish log file: {exc.strerror or exc}") from None
+
+    def _write_summary(self) -> None:
+        self._write(_record(OP_DATA_END, _U32.pack(0)))
+        summary_start = self._pos
+        groups: list[tuple[int, list[bytes]]] = []
+        groups.append((OP_SCHEMA, [rec for _, rec in self._schemas]))
+        groups.append((OP_CHANNEL, list(self._channel_records)))
+        totals = self._done[-1].totals if self._done else {}
+        message_count = sum(t[0] for t in totals.values())
+        start = min((t[1] for t in totals.values()), default=0)
+        end = max((t[2] for t in totals.values()), default=0)
+        counts = b"".join(struct.pack("<HQ", cid, t[0]) for cid, t in sorted(totals.items()))
+        statistics = _record(
+            OP_STATISTICS,
+            struct.pack(
+                "<QHIIIIQQ",
+                message_count,
+                len(self._schemas),
+                len(self._channels),
+                len(self._attachment_index),
+                len(self._metadata_index),
+                len(self._done),
+                start,
+                end,
+            )
+            + _U32.pack(len(counts))
+            + counts,
+        )
+        groups.append((OP_STATISTICS, [statistics]))
+        chunk_indexes = []
+        for c in self._done:
+            offsets = b"".join(
+                struct.pack("<HQ", cid, o) for cid, o in c.message_index_offsets.items()
+            )
+            chunk_indexes.append(
+                _record(
+                    OP_CHUNK_INDEX,
+                    struct.pack("<QQQQ", c.start, c.end, c.offset, c.length)
+                    + _U32.pack(len(offsets))
+                    + offsets
+                    + _U64.pack(c.message_index_length)
+                    + _s(self._compress_name)
+                    + struct.pack("<QQ", c.compressed_size, c.uncompressed_size),
+                )
+            )
+        groups.append((OP_CHUNK_INDEX, chunk_indexes))
+        groups.append((OP_ATTACHMENT_INDEX, list(self._attachment_index)))
+        groups.append((OP_METADATA_INDEX, list(self._metadata_index)))
+        parts: list[bytes] = []
+        offsets_part: list[bytes] = []
+        pos = summary_start
+        for opcode, records in groups:
+            if not records:
+                continue
+            length = sum(len(r) for r in records)
+            offsets_part.append(
+                _record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", opcode, pos, length))
+            )
+            parts.extend(records)
+            pos += length
+        summary_offset_start = pos
+        parts.extend(offsets_part)
+        summary = b"".join(parts)
+        footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
+        crc = zlib.crc32(footer_head, zlib.crc32(summary))
+        self._write(summary, footer_head, _U32.pack(crc), MAGIC)
+
+
+def _hex(value: object) -> str:
+    return f"0x{value:X}" if isinstance(value, int) else repr(value)
+
+
+def _make_compressor(compression: str) -> Callable[[bytes | bytearray], bytes]:
+    if compression == "zstd":
+        import zstandard
+
+        compressor = zstandard.ZstdCompressor(level=ZSTD_LEVEL, write_content_size=True)
+
+        def zstd(data: bytes | bytearray) -> bytes:
+            return compressor.compress(data)
+
+        return zstd
+    if compression == "lz4":
+        import lz4.frame
+
+        def lz4f(data: bytes | bytearray) -> bytes:
+            out: bytes = lz4.frame.compress(bytes(data), store_size=True)
+            return out
+
+        return lz4f
+
+    def none(data: bytes | bytearray) -> bytes:
+        return bytes(data)
+
+    return none
+
+
+def _plain_or_error(name: str, what: str, value: Mapping[str, Any]) -> Any:
+    try:
+        return _plain(value)
+    except TypeError as exc:
+        raise LogError(f"{name}: {what} must be JSON-able, got a {exc} value") from None
+
+
+def _dumps(name: str, what: str, value: Mapping[str, Any]) -> bytes:
+    try:
+        return _STRICT_JSON.encode(value).encode()
+    except (TypeError, ValueError):
+        pass
+    return _STRICT_JSON.encode(_plain_or_error(name, what, value)).encode()
+
+
+__all__ = ["COMPRESSIONS", "RunLogWriter"]
