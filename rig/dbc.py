@@ -70,6 +70,7 @@ _DBC_ENCODING = "cp1252"
 _CANTOOLS_LOGGERS = ("cantools.database.can.database", "cantools.database.can.message")
 _IN_MESSAGE = re.compile(r'\bmessage "?([A-Za-z_][A-Za-z0-9_]*)"?')
 _TEXTPARSER_PREFIX = re.compile(r"^Invalid syntax at line \d+, column \d+:\s*")
+_MAX_DETAIL = 200  # characters of cantools' error text kept in a DbcError
 
 
 # --------------------------------------------------------------------------- helpers
@@ -148,8 +149,16 @@ def e2e_data_id(message: Message) -> int:
     return value
 
 
-def _one_line(text: str) -> str:
-    return " ".join(text.split())
+def _one_line(text: str, limit: int = 0) -> str:
+    """Collapse whitespace (and blank out unprintable characters) into one line.
+
+    With ``limit`` > 0 the result is cut to about that many characters.
+    """
+    printable = "".join(ch if ch.isprintable() or ch.isspace() else "?" for ch in text)
+    line = " ".join(printable.split())
+    if limit > 0 and len(line) > limit:
+        line = line[:limit].rstrip() + " ..."
+    return line
 
 
 def _fmt(value: float) -> str:
@@ -180,14 +189,33 @@ def _quiet_cantools() -> Iterator[None]:
             logger.removeFilter(drop)
 
 
-def _describe_load_error(file: str, exc: Exception) -> str:
+def _undefined_attribute(file: str, exc: Exception, source: str) -> str | None:
+    """cantools raises a bare KeyError for a BA_ whose attribute has no BA_DEF_."""
+    if not isinstance(exc, KeyError) or not exc.args or not isinstance(exc.args[0], str):
+        return None
+    name = exc.args[0]
+    pattern = re.compile(rf'^\s*BA_\s+"{re.escape(name)}"', re.MULTILINE)
+    match = pattern.search(source)
+    if match is None:
+        return None
+    line = source.count("\n", 0, match.start()) + 1
+    return (
+        f'{file}: line {line}: attribute "{name}" is set (BA_) but not defined '
+        f'(expected a BA_DEF_ "{name}" before it)'
+    )
+
+
+def _describe_load_error(file: str, exc: Exception, source: str = "") -> str:
     """One line for a cantools/textparser load failure, naming file and line or message."""
     line = getattr(exc, "line", None)
     column = getattr(exc, "column", None)
-    text = _one_line(str(exc))
+    text = _one_line(str(exc), _MAX_DETAIL)
     if isinstance(line, int) and isinstance(column, int):
         detail = _TEXTPARSER_PREFIX.sub("", text) or type(exc).__name__
         return f"{file}: DBC syntax error at line {line} column {column}: {detail}"
+    undefined = _undefined_attribute(file, exc, source)
+    if undefined is not None:
+        return undefined
     if not text:
         text = type(exc).__name__
     if not type(exc).__module__.startswith("cantools"):
@@ -204,7 +232,7 @@ def _parse_dbc(text: str, file: str) -> Database:
         try:
             database.add_dbc_string(text)
         except Exception as exc:  # cantools raises Error, ParseError, KeyError, ValueError ...
-            raise DbcError(_describe_load_error(file, exc)) from exc
+            raise DbcError(_describe_load_error(file, exc, text)) from exc
     return database
 
 

@@ -566,3 +566,20 @@ def test_main_check_missing_file_and_no_files(
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith(f"{missing}: cannot read DBC file")
     assert main_check([]) == 1
+
+
+def test_undefined_attribute_names_line_and_attribute(tmp_path: Path) -> None:
+    path = _write(tmp_path, _BASE.replace('BA_DEF_ BO_  "E2E_DataID" INT 0 65535;\n', ""))
+    with pytest.raises(DbcError) as info:
+        load_dbc(path)
+    _assert_one_line(str(info.value), str(path), "line 29", '"E2E_DataID"', "BA_DEF_")
+
+
+def test_garbage_file_gives_short_one_line_error(tmp_path: Path) -> None:
+    path = tmp_path / "garbage.dbc"
+    path.write_bytes(bytes(range(256)) * 4)
+    with pytest.raises(DbcError) as info:
+        load_dbc(path)
+    message = str(info.value)
+    _assert_one_line(message, str(path), "DBC syntax error at line 1")
+    assert len(message) < len(str(path)) + 300
