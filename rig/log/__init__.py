@@ -9,6 +9,31 @@
 
 from __future__ import annotations
 
+from rig.log.export import export_asc, export_candump, export_csv, main_export
+from rig.log.reader import (
+    ChannelInfo,
+    LogInfo,
+    format_info,
+    iter_messages,
+    main_info,
+    read_attachments,
+    read_info,
+    read_metadata,
+)
 from rig.log.writer import RunLogWriter
 
-__all__ = ["RunLogWriter"]
+__all__ = [
+    "ChannelInfo",
+    "LogInfo",
+    "RunLogWriter",
+    "export_asc",
+    "export_candump",
+    "export_csv",
+    "format_info",
+    "iter_messages",
+    "main_export",
+    "main_info",
+    "read_attachments",
+    "read_info",
+    "read_metadata",
+]

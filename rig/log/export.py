@@ -1,0 +1,383 @@
+"""Export a run log: decoded signals to CSV, frames to candump ``-L`` or Vector ASC.
+
+CSV (``export_csv``)
+    Default is the *long/tidy* layout, one row per signal value::
+
+        log_time_ns,time_s,message,signal,value
+        1700000000001000000,1700000000.001000000,EngineData,EngineData_Speed,1520.5
+
+    It holds any mix of messages in one file, loads straight into pandas/polars
+    (``pivot`` gives the wide view) and never needs to know the columns in advance.
+    ``wide=True`` writes one row per message instance with a column per signal: into
+    ``OUT/<Message>.csv`` per message when ``OUT`` is a directory (the default when
+    ``OUT`` is an existing directory), or into one file with a ``message`` column and
+    the union of the signal columns. Columns come from each message's schema; empty
+    cells are missing or non-finite values.
+
+candump (``export_candump``)
+    ``candump -L`` lines, rx and tx merged in time order, no direction marker (like
+    candump): ``(1700000000.123456) can0 123#DEADBEEF``; 3 hex digits for 11-bit ids,
+    8 for 29-bit ids; remote ``123#R`` (``123#R4`` with a DLC); CAN FD
+    ``123##<flags>DATA`` with flags BRS=1, ESI=2; error frames as
+    ``CAN_ERR_FLAG | class`` in 8 hex digits followed by the 8 error data bytes,
+    e.g. ``20000080#0000000000000000``. Times are the log's integer ns, truncated to µs.
+
+ASC (``export_asc``)
+    Vector ASC via python-can's :class:`can.ASCWriter` (``base hex  timestamps
+    absolute``, times relative to the first frame, ``date`` = first frame's local
+    time); ``can.ASCReader`` reads it back. ASC keeps no error-frame data, and an
+    empty CAN FD frame reads back as remote frame (ASC convention).
+
+``messages`` selects DBC messages by name: the signal channels for CSV, frames whose
+decoded message name matches for candump/ASC. Log times are taken as Unix-epoch ns.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import sys
+from collections.abc import Iterable, Iterator
+from datetime import datetime
+from pathlib import Path
+from typing import IO, Any, TextIO
+
+from rig.errors import LogError
+from rig.log.reader import Problems, _catalog, _open, iter_messages
+from rig.log.schemas import TOPIC_RX, TOPIC_SIGNALS_PREFIX, TOPIC_TX
+
+PathLike = str | Path
+
+CAN_ERR_FLAG = 0x20000000
+CANFD_BRS = 0x01
+CANFD_ESI = 0x02
+FORMATS = ("csv", "candump", "asc")
+_SUFFIX = {"csv": ".csv", "candump": ".log", "asc": ".asc"}
+
+
+def _time_s(ns: int) -> str:
+    return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, float):
+        return repr(value)
+    return str(value)
+
+
+@contextlib.contextmanager
+def _text_out(out: PathLike | TextIO) -> Iterator[TextIO]:
+    if not isinstance(out, str | Path):
+        yield out
+        return
+    try:
+        f = open(out, "w", newline="", encoding="utf-8")  # noqa: SIM115
+    except OSError as exc:
+        raise LogError(f"{out}: cannot write export: {exc.strerror or exc}") from None
+    try:
+        yield f
+    except OSError as exc:
+        raise LogError(f"{out}: cannot write export: {exc.strerror or exc}") from None
+    finally:
+        f.close()
+
+
+def _signal_schemas(path: PathLike) -> dict[str, list[str]]:
+    """Message name -> signal names (schema order) of every ``/signals/*`` channel."""
+    import json
+
+    f, size = _open(path)
+    try:
+        cat = _catalog(path, f, size)
+    finally:
+        f.close()
+    out: dict[str, list[str]] = {}
+    for ch in cat.channels.values():
+        if not ch.topic.startswith(TOPIC_SIGNALS_PREFIX):
+            continue
+        schema = cat.schemas.get(ch.schema_id)
+        names: list[str] = []
+        if schema is not None:
+            try:
+                props = json.loads(schema.data).get("properties", {})
+                names = [str(k) for k in props]
+            except (ValueError, AttributeError):
+                names = []
+        out[ch.topic[len(TOPIC_SIGNALS_PREFIX) :]] = names
+    return out
+
+
+def _select(path: PathLike, messages: Iterable[str] | None) -> dict[str, list[str]]:
+    available = _signal_schemas(path)
+    if messages is None:
+        return available
+    chosen: dict[str, list[str]] = {}
+    for name in messages:
+        if name not in available:
+            listed = ", ".join(sorted(available)) or "none"
+            raise LogError(
+                f"{path}: no signals of message {name!r} in the log (available: {listed})"
+            )
+        chosen[name] = available[name]
+    return chosen
+
+
+def export_csv(
+    path: PathLike,
+    out: PathLike | TextIO,
+    *,
+    messages: Iterable[str] | None = None,
+    wide: bool | None = None,
+    problems: Problems = None,
+) -> int:
+    """Write decoded signals as CSV; returns the number of data rows written.
+
+    ``wide=None`` means wide when ``out`` is an existing directory, else long/tidy.
+    """
+    selected = _select(path, messages)
+    topics = [TOPIC_SIGNALS_PREFIX + m for m in selected]
+    out_dir = Path(out) if isinstance(out, str | Path) and Path(out).is_dir() else None
+    if wide is None:
+        wide = out_dir is not None
+    if out_dir is not None:
+        if not wide:
+            raise LogError(f"{out}: is a directory; the long CSV layout needs a file")
+        return _export_wide_dir(path, out_dir, selected, problems)
+    rows = 0
+    with _text_out(out) as f:
+        w = csv.writer(f, lineterminator="\n")
+        prefix = len(TOPIC_SIGNALS_PREFIX)
+        if not wide:
+            w.writerow(["log_time_ns", "time_s", "message", "signal", "value"])
+            for topic, log_time, values in iter_messages(path, topics, problems=problems):
+                t_s = _time_s(log_time)
+                message = topic[prefix:]
+                for name, value in values.items():
+                    w.writerow([log_time, t_s, message, name, _cell(value)])
+                    rows += 1
+            return rows
+        columns: list[str] = []
+        for names in selected.values():
+            columns.extend(n for n in names if n not in columns)
+        w.writerow(["log_time_ns", "time_s", "message", *columns])
+        dropped: list[str] = []
+        for topic, log_time, values in iter_messages(path, topics, problems=problems):
+            message = topic[prefix:]
+            row = [str(log_time), _time_s(log_time), message]
+            row.extend(_cell(values.get(c)) for c in columns)
+            for key in values:
+                if key not in columns and f"{message}.{key}" not in dropped:
+                    dropped.append(f"{message}.{key}")
+            w.writerow(row)
+            rows += 1
+    _dropped(path, dropped, problems)
+    return rows
+
+
+def _dropped(path: PathLike, dropped: list[str], problems: Problems) -> None:
+    if not dropped:
+        return
+    text = f"{path}: signal(s) {', '.join(dropped)} not in their message schema; left out of the wide CSV"
+    if problems is None:
+        raise LogError(text)
+    problems.append(text)
+
+
+def _export_wide_dir(
+    path: PathLike, out: Path, selected: dict[str, list[str]], problems: Problems
+) -> int:
+    files: dict[str, tuple[IO[str], Any, list[str]]] = {}
+    rows = 0
+    dropped: list[str] = []
+    try:
+        for message, columns in selected.items():
+            target = out / f"{message}.csv"
+            try:
+                handle: IO[str] = open(target, "w", newline="", encoding="utf-8")  # noqa: SIM115
+            except OSError as exc:
+                raise LogError(f"{target}: cannot write export: {exc.strerror or exc}") from None
+            w = csv.writer(handle, lineterminator="\n")
+            w.writerow(["log_time_ns", "time_s", *columns])
+            files[TOPIC_SIGNALS_PREFIX + message] = (handle, w, columns)
+        for topic, log_time, values in iter_messages(path, list(files), problems=problems):
+            _f, w, columns = files[topic]
+            w.writerow([log_time, _time_s(log_time), *(_cell(values.get(c)) for c in columns)])
+            rows += 1
+            for key in values:
+                name = f"{topic[len(TOPIC_SIGNALS_PREFIX) :]}.{key}"
+                if key not in columns and name not in dropped:
+                    dropped.append(name)
+    except OSError as exc:
+        raise LogError(f"{out}: cannot write export: {exc.strerror or exc}") from None
+    finally:
+        for opened, _w, _c in files.values():
+            opened.close()
+    _dropped(path, dropped, problems)
+    return rows
+
+
+def _frames(
+    path: PathLike, messages: Iterable[str] | None, problems: Problems
+) -> Iterator[tuple[str, int, dict[str, Any]]]:
+    names = None if messages is None else set(messages)
+    for topic, log_time, frame in iter_messages(path, [TOPIC_RX, TOPIC_TX], problems=problems):
+        if names is None or frame.get("message") in names:
+            yield topic, log_time, frame
+
+
+def candump_line(log_time_ns: int, frame: dict[str, Any]) -> str:
+    """One ``candump -L`` line (without newline) for a decoded ``rig.CanFrame``."""
+    data: bytes = frame["data"]
+    stamp = f"({log_time_ns // 1_000_000_000:010d}.{log_time_ns // 1000 % 1_000_000:06d})"
+    ident = int(frame["id"])
+    if frame.get("error"):
+        head = f"{CAN_ERR_FLAG | (ident & 0x1FFFFFFF):08X}#"
+    elif frame.get("extended"):
+        head = f"{ident:08X}#"
+    else:
+        head = f"{ident:03X}#"
+    if frame.get("remote") and not frame.get("error"):
+        dlc = int(frame.get("dlc") or 0)
+        body = "R" + (f"{dlc:X}" if 0 < dlc <= 8 else "")
+    elif frame.get("fd"):
+        flags = (CANFD_BRS if frame.get("brs") else 0) | (CANFD_ESI if frame.get("esi") else 0)
+        body = f"#{flags:X}{data.hex().upper()}"
+    else:
+        body = data.hex().upper()
+    return f"{stamp} {frame.get('bus') or 'can0'} {head}{body}"
+
+
+def export_candump(
+    path: PathLike,
+    out: PathLike | TextIO,
+    *,
+    messages: Iterable[str] | None = None,
+    problems: Problems = None,
+) -> int:
+    """Write rx and tx frames in ``candump -L`` format, time ordered; returns frames."""
+    frames = _frames(path, messages, problems)
+    n = 0
+    with _text_out(out) as f:
+        for _topic, log_time, frame in frames:
+            f.write(candump_line(log_time, frame) + "\n")
+            n += 1
+    return n
+
+
+def export_asc(
+    path: PathLike,
+    out: PathLike | TextIO,
+    *,
+    messages: Iterable[str] | None = None,
+    problems: Problems = None,
+) -> int:
+    """Write rx and tx frames as a Vector ASC log (python-can ASCWriter); returns frames."""
+    import can
+
+    frames = _frames(path, messages, problems)
+    first = next(frames, None)
+
+    start = datetime.fromtimestamp(first[1] / 1e9) if first is not None else datetime.now()
+
+    class _RunASCWriter(can.ASCWriter):
+        """ASCWriter whose ``date`` line is the run start, not the export time."""
+
+        def _format_header_datetime(self, dt: datetime) -> str:
+            result: str = super()._format_header_datetime(start)
+            return result
+
+    n = 0
+    with _text_out(out) as f:
+        writer = _RunASCWriter(f)
+        try:
+            items = frames if first is None else _chain(first, frames)
+            for topic, log_time, frame in items:
+                writer.on_message_received(
+                    can.Message(
+                        timestamp=log_time / 1e9,
+                        arbitration_id=int(frame["id"]),
+                        is_extended_id=bool(frame.get("extended")),
+                        is_remote_frame=bool(frame.get("remote")),
+                        is_error_frame=bool(frame.get("error")),
+                        is_fd=bool(frame.get("fd")),
+                        bitrate_switch=bool(frame.get("brs")),
+                        error_state_indicator=bool(frame.get("esi")),
+                        is_rx=topic == TOPIC_RX,
+                        channel=frame.get("bus") or "can0",
+                        dlc=int(frame.get("dlc") or 0),
+                        data=frame["data"],
+                        check=False,
+                    )
+                )
+                n += 1
+        finally:
+            if not f.closed:
+                f.write("End TriggerBlock\n")
+                f.flush()
+    return n
+
+
+def _chain(
+    first: tuple[str, int, dict[str, Any]], rest: Iterator[tuple[str, int, dict[str, Any]]]
+) -> Iterator[tuple[str, int, dict[str, Any]]]:
+    yield first
+    yield from rest
+
+
+def _default_out(path: str, fmt: str) -> str:
+    p = Path(path)
+    return str(p.with_suffix(_SUFFIX[fmt]) if p.suffix else p.with_name(p.name + _SUFFIX[fmt]))
+
+
+def main_export(path: str, fmt: str, out: str | None, messages: list[str] | None) -> int:
+    """``rig log export FILE --format csv|candump|asc [-o OUT]``.
+
+    ``OUT`` defaults to FILE with the format's suffix (.csv/.log/.asc); ``-`` is stdout;
+    an existing directory gives wide per-message CSVs. Exit code 0 = done, 1 = written
+    but the log was damaged (one line per problem on stderr), 2 = error.
+    """
+    if fmt not in FORMATS:
+        print(
+            f"rig log export: format must be one of {', '.join(FORMATS)}, got {fmt!r}",
+            file=sys.stderr,
+        )
+        return 2
+    target = out if out is not None else _default_out(path, fmt)
+    if target == path:
+        print(f"rig log export: {path}: output would overwrite the log", file=sys.stderr)
+        return 2
+    dest: str | TextIO = sys.stdout if target == "-" else target
+    report = sys.stderr if target == "-" else sys.stdout
+    problems: list[str] = []
+    try:
+        if fmt == "csv":
+            n = export_csv(path, dest, messages=messages, problems=problems)
+            what = "signal rows" if not Path(target).is_dir() else "message rows"
+        elif fmt == "candump":
+            n = export_candump(path, dest, messages=messages, problems=problems)
+            what = "frames"
+        else:
+            n = export_asc(path, dest, messages=messages, problems=problems)
+            what = "frames"
+    except LogError as exc:
+        print(f"rig log export: {exc}", file=sys.stderr)
+        return 2
+    where = "stdout" if target == "-" else target
+    print(f"wrote {n} {what} ({fmt}) to {where}", file=report)
+    for problem in problems:
+        print(f"rig log export: warning: {problem}", file=sys.stderr)
+    return 1 if problems else 0
+
+
+__all__ = [
+    "FORMATS",
+    "candump_line",
+    "export_asc",
+    "export_candump",
+    "export_csv",
+    "main_export",
+]

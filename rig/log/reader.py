@@ -1,0 +1,968 @@
+"""Read rig run logs (MCAP) - including ones that were never closed.
+
+A closed log has a summary (schemas, channels, statistics, chunk/attachment/metadata
+indexes) and a footer; it is read through those indexes. A log whose writer was killed
+(SIGKILL, power loss) or that was cut short has neither: the data section is then
+scanned record by record and every complete chunk is recovered; the file is reported
+``complete=False`` together with a one-line ``problem`` naming the file, the byte offset
+and what is wrong. Nothing here lets a bare traceback escape for a bad file: it is a
+:class:`~rig.errors.LogError` (not an MCAP file, unreadable) or a recorded problem.
+
+The records are parsed here with :mod:`struct` (the MCAP v0 layout), not with
+``mcap.reader``, because that reader stops with an exception at the first damaged
+record instead of returning what precedes it. Plain MCAP files from other writers
+(channels inside chunks, messages outside chunks, no indexes) are read as well; only
+the ``json`` message encoding is decoded.
+
+Problems while iterating messages (a chunk with a bad CRC, an unreadable tail, ...)
+either raise one :class:`~rig.errors.LogError` after everything readable was yielded
+(``problems=None``, the default) or are appended as one-line strings to the list passed
+as ``problems``.
+"""
+
+from __future__ import annotations
+
+import binascii
+import bisect
+import contextlib
+import json
+import os
+import struct
+import sys
+import zlib
+from array import array
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass, field
+from operator import itemgetter
+from pathlib import Path
+from typing import IO, Any, Final
+
+from rig.errors import LogError
+from rig.log.schemas import SCHEMA_FRAME
+from rig.log.writer import (
+    MAGIC,
+    OP_ATTACHMENT,
+    OP_ATTACHMENT_INDEX,
+    OP_CHANNEL,
+    OP_CHUNK,
+    OP_CHUNK_INDEX,
+    OP_DATA_END,
+    OP_FOOTER,
+    OP_HEADER,
+    OP_MESSAGE,
+    OP_MESSAGE_INDEX,
+    OP_METADATA,
+    OP_METADATA_INDEX,
+    OP_SCHEMA,
+    OP_STATISTICS,
+)
+
+_OP_NAMES: Final = {
+    0x01: "Header",
+    0x02: "Footer",
+    0x03: "Schema",
+    0x04: "Channel",
+    0x05: "Message",
+    0x06: "Chunk",
+    0x07: "MessageIndex",
+    0x08: "ChunkIndex",
+    0x09: "Attachment",
+    0x0A: "AttachmentIndex",
+    0x0B: "Statistics",
+    0x0C: "Metadata",
+    0x0D: "MetadataIndex",
+    0x0E: "SummaryOffset",
+    0x0F: "DataEnd",
+}
+_FOOTER_LEN: Final = 9 + 20
+_REC = struct.Struct("<BQ")
+_MSG_HEAD = struct.Struct("<HIQQ")
+_LOOSE_GROUP: Final = 4096
+_BIG_ENDIAN: Final = sys.byteorder == "big"
+
+PathLike = str | Path
+Problems = list[str] | None
+
+
+# ---------------------------------------------------------------------- public records
+@dataclass
+class ChannelInfo:
+    """One channel of a log: topic, schema name, message encoding, count and time range."""
+
+    topic: str
+    schema: str
+    encoding: str
+    count: int
+    first_ns: int | None
+    last_ns: int | None
+
+
+@dataclass
+class LogInfo:
+    """What ``rig log info`` shows. ``complete`` is True when the summary was read.
+
+    ``problem`` is a one-line description of damage (not closed, cut, bad CRC...) or None.
+    """
+
+    path: str
+    channels: list[ChannelInfo]
+    start_ns: int | None
+    end_ns: int | None
+    message_count: int
+    attachments: list[tuple[str, str, int]]
+    metadata: dict[str, dict[str, str]]
+    complete: bool
+    problem: str | None = None
+    profile: str = ""
+    library: str = ""
+    size: int = 0
+    chunk_count: int = 0
+    compression: list[str] = field(default_factory=list)
+
+
+# ---------------------------------------------------------------------- parsing helpers
+class _Short(Exception):
+    """A record body ended before its fields did."""
+
+
+class _Cur:
+    """Cursor over one record body."""
+
+    __slots__ = ("data", "end", "pos")
+
+    def __init__(self, data: bytes, pos: int = 0, end: int | None = None) -> None:
+        self.data = data
+        self.pos = pos
+        self.end = len(data) if end is None else end
+
+    def take(self, n: int) -> bytes:
+        p = self.pos
+        if n < 0 or p + n > self.end:
+            raise _Short
+        self.pos = p + n
+        return self.data[p : p + n]
+
+    def unpack(self, st: struct.Struct) -> tuple[Any, ...]:
+        p = self.pos
+        if p + st.size > self.end:
+            raise _Short
+        self.pos = p + st.size
+        return st.unpack_from(self.data, p)
+
+    def u16(self) -> int:
+        return int(self.unpack(_U16)[0])
+
+    def u32(self) -> int:
+        return int(self.unpack(_U32)[0])
+
+    def u64(self) -> int:
+        return int(self.unpack(_U64)[0])
+
+    def string(self) -> str:
+        return self.take(self.u32()).decode("utf-8", errors="replace")
+
+    def string_map(self) -> dict[str, str]:
+        n = self.u32()
+        end = self.pos + n
+        if end > self.end:
+            raise _Short
+        out: dict[str, str] = {}
+        while self.pos < end:
+            key = self.string()
+            out[key] = self.string()
+        return out
+
+
+_U16 = struct.Struct("<H")
+_U32 = struct.Struct("<I")
+_U64 = struct.Struct("<Q")
+
+
+@dataclass
+class _Chan:
+    id: int
+    schema_id: int
+    topic: str
+    encoding: str
+    metadata: dict[str, str]
+
+
+@dataclass
+class _Schema:
+    id: int
+    name: str
+    encoding: str
+    data: bytes
+
+
+@dataclass
+class _ChunkRef:
+    offset: int  # first byte of the record (opcode); for loose groups the first message
+    length: int  # whole record incl. the 9-byte prefix
+    start: int
+    end: int
+    compression: str = ""
+    index_offsets: dict[int, int] = field(default_factory=dict)  # channel id -> MessageIndex
+    loose: list[tuple[int, int]] | None = None  # (offset, record length) of loose messages
+
+
+@dataclass
+class _AttRef:
+    offset: int
+    length: int
+    name: str
+    media_type: str
+    size: int
+
+
+@dataclass
+class _Stats:
+    message_count: int
+    start: int
+    end: int
+    counts: dict[int, int]
+
+
+@dataclass
+class _Catalog:
+    path: str
+    size: int
+    complete: bool = False
+    problem: str | None = None
+    profile: str = ""
+    library: str = ""
+    schemas: dict[int, _Schema] = field(default_factory=dict)
+    channels: dict[int, _Chan] = field(default_factory=dict)
+    chunks: list[_ChunkRef] = field(default_factory=list)
+    attachments: list[_AttRef] = field(default_factory=list)
+    metadata_refs: list[tuple[int, int, str]] = field(default_factory=list)  # offset, length, name
+    metadata: list[tuple[str, dict[str, str]]] | None = None  # filled by a scan
+    stats: _Stats | None = None
+
+
+def _op_name(opcode: int) -> str:
+    return _OP_NAMES.get(opcode, f"opcode 0x{opcode:02X}")
+
+
+def _read_at(f: IO[bytes], offset: int, n: int) -> bytes:
+    f.seek(offset)
+    return f.read(n)
+
+
+def _open(path: PathLike) -> tuple[IO[bytes], int]:
+    name = str(path)
+    try:
+        f = open(path, "rb")  # noqa: SIM115 - returned to the caller
+    except OSError as exc:
+        raise LogError(f"{name}: cannot open log: {exc.strerror or exc}") from None
+    try:
+        size = os.fstat(f.fileno()).st_size
+        head = f.read(len(MAGIC))
+    except OSError as exc:
+        f.close()
+        raise LogError(f"{name}: cannot read log: {exc.strerror or exc}") from None
+    if head != MAGIC:
+        f.close()
+        what = "empty file" if size == 0 else f"first bytes {head[:8]!r}"
+        raise LogError(f"{name}: not an MCAP file (expected magic {MAGIC!r}, got {what})")
+    return f, size
+
+
+# ---------------------------------------------------------------------- catalog
+def _catalog(path: PathLike, f: IO[bytes], size: int) -> _Catalog:
+    try:
+        return _build_catalog(path, f, size)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read log: {exc.strerror or exc}") from None
+
+
+def _build_catalog(path: PathLike, f: IO[bytes], size: int) -> _Catalog:
+    cat = _Catalog(path=str(path), size=size)
+    with contextlib.suppress(_Short, struct.error, OSError):
+        _read_header(cat, f)
+    reason = _load_summary(cat, f)
+    if reason is None:
+        cat.complete = True
+        return cat
+    # start over from the data section
+    cat.schemas.clear()
+    cat.channels.clear()
+    cat.chunks.clear()
+    cat.attachments.clear()
+    cat.metadata_refs.clear()
+    cat.stats = None
+    _scan(cat, f, reason)
+    return cat
+
+
+def _read_header(cat: _Catalog, f: IO[bytes]) -> None:
+    head = _read_at(f, 8, 9)
+    if len(head) < 9:
+        raise _Short
+    opcode, length = _REC.unpack(head)
+    if opcode != OP_HEADER or length > 1 << 20:
+        raise _Short
+    cur = _Cur(f.read(length))
+    cat.profile = cur.string()
+    cat.library = cur.string()
+
+
+def _load_summary(cat: _Catalog, f: IO[bytes]) -> str | None:
+    """Read summary + footer; None when OK, else why not (the file is then scanned)."""
+    size = cat.size
+    if size < 8 + _FOOTER_LEN + 8:
+        return "too short for a footer"
+    tail = _read_at(f, size - _FOOTER_LEN - 8, _FOOTER_LEN + 8)
+    if tail[-8:] != MAGIC:
+        return "no footer"
+    opcode, length = _REC.unpack_from(tail)
+    if opcode != OP_FOOTER or length != 20:
+        return "no footer"
+    summary_start, _offset_start, crc = struct.unpack_from("<QQI", tail, 9)
+    if summary_start == 0:
+        return "no summary section (the writer wrote none)"
+    summary_end = size - _FOOTER_LEN - 8
+    if not 8 <= summary_start <= summary_end:
+        return f"footer summary_start {summary_start} is outside the file ({size} bytes)"
+    data = _read_at(f, summary_start, summary_end - summary_start)
+    if crc != 0:
+        computed = zlib.crc32(tail[: 9 + 16], zlib.crc32(data))
+        if computed != crc:
+            return f"summary CRC mismatch (stored 0x{crc:08X}, computed 0x{computed:08X})"
+    pos = 0
+    try:
+        while pos < len(data):
+            opcode, length = _REC.unpack_from(data, pos)
+            body_start = pos + 9
+            pos = body_start + length
+            if pos > len(data):
+                return (
+                    f"summary record at byte {summary_start + body_start - 9} overruns the summary"
+                )
+            cur = _Cur(data, body_start, pos)
+            if opcode == OP_SCHEMA:
+                _add_schema(cat, cur)
+            elif opcode == OP_CHANNEL:
+                _add_channel(cat, cur)
+            elif opcode == OP_STATISTICS:
+                count = cur.u64()
+                cur.unpack(struct.Struct("<HIIII"))
+                start, end = cur.u64(), cur.u64()
+                n = cur.u32()
+                counts = {}
+                stop = cur.pos + n
+                while cur.pos < stop:
+                    cid = cur.u16()
+                    counts[cid] = cur.u64()
+                cat.stats = _Stats(count, start, end, counts)
+            elif opcode == OP_CHUNK_INDEX:
+                start, end, offset, clen = cur.unpack(struct.Struct("<QQQQ"))
+                n = cur.u32()
+                stop = cur.pos + n
+                offsets: dict[int, int] = {}
+                while cur.pos < stop:
+                    cid = cur.u16()
+                    offsets[cid] = cur.u64()
+                cur.u64()  # message index length
+                compression = cur.string()
+                if offset < 8 or offset + clen > summary_start:
+                    return f"chunk index points outside the data section (offset {offset})"
+                cat.chunks.append(_ChunkRef(offset, clen, start, end, compression, offsets))
+            elif opcode == OP_ATTACHMENT_INDEX:
+                offset, alen, _lt, _ct, asize = cur.unpack(struct.Struct("<QQQQQ"))
+                name, media_type = cur.string(), cur.string()
+                cat.attachments.append(_AttRef(offset, alen, name, media_type, asize))
+            elif opcode == OP_METADATA_INDEX:
+                offset, mlen = cur.u64(), cur.u64()
+                cat.metadata_refs.append((offset, mlen, cur.string()))
+    except (_Short, struct.error):
+        return f"summary record at byte {summary_start + pos} is malformed"
+    if not cat.chunks and (cat.stats is None or cat.stats.message_count > 0):
+        return "summary has no chunk index"  # unchunked or unindexed file: scan it
+    return None
+
+
+def _add_schema(cat: _Catalog, cur: _Cur) -> None:
+    sid = cur.u16()
+    name = cur.string()
+    encoding = cur.string()
+    data = cur.take(cur.u32())
+    cat.schemas[sid] = _Schema(sid, name, encoding, data)
+
+
+def _add_channel(cat: _Catalog, cur: _Cur) -> None:
+    cid, sid = cur.u16(), cur.u16()
+    topic = cur.string()
+    encoding = cur.string()
+    cat.channels[cid] = _Chan(cid, sid, topic, encoding, cur.string_map())
+
+
+def _scan(cat: _Catalog, f: IO[bytes], reason: str) -> None:
+    """Walk the data section record by record, stopping at the first incomplete one."""
+    size = cat.size
+    cat.metadata = []
+    pos = 8
+    ended = False
+    damage: str | None = None
+    loose: list[tuple[int, int, int]] = []  # offset, length, log_time
+    while pos < size:
+        head = _read_at(f, pos, 9)
+        if len(head) < 9:
+            damage = f"file ends inside a record header at byte {pos}"
+            break
+        opcode, length = _REC.unpack(head)
+        end = pos + 9 + length
+        if end > size:
+            damage = (
+                f"file ends inside a {_op_name(opcode)} record at byte {pos} "
+                f"({size - pos} of {9 + length} bytes)"
+            )
+            break
+        try:
+            if opcode == OP_CHUNK:
+                cur = _Cur(f.read(min(length, 4096)))
+                start, stop, _usize, _crc = cur.unpack(struct.Struct("<QQQI"))
+                compression = cur.string()
+                records_len = cur.u64()
+                if cur.pos + records_len != length:
+                    raise _Short
+                cat.chunks.append(_ChunkRef(pos, 9 + length, start, stop, compression))
+            elif opcode == OP_MESSAGE:
+                _cid, _seq, log_time, _pt = _MSG_HEAD.unpack(f.read(22))
+                loose.append((pos, 9 + length, log_time))
+            elif opcode == OP_ATTACHMENT:
+                cur = _Cur(f.read(min(length, 1 << 16)))
+                cur.u64()
+                cur.u64()
+                name, media_type = cur.string(), cur.string()
+                asize = cur.u64()
+                cat.attachments.append(_AttRef(pos, 9 + length, name, media_type, asize))
+            elif opcode in (OP_SCHEMA, OP_CHANNEL, OP_METADATA, OP_HEADER):
+                cur = _Cur(f.read(length))
+                if opcode == OP_SCHEMA:
+                    _add_schema(cat, cur)
+                elif opcode == OP_CHANNEL:
+                    _add_channel(cat, cur)
+                elif opcode == OP_METADATA:
+                    name = cur.string()
+                    cat.metadata.append((name, cur.string_map()))
+            elif opcode in (OP_DATA_END, OP_FOOTER):
+                ended = True
+                break
+            elif opcode == 0:
+                raise _Short  # not a record: garbage or misalignment
+        except (_Short, struct.error):
+            damage = f"malformed {_op_name(opcode)} record at byte {pos}"
+            break
+        pos = end
+    for i in range(0, len(loose), _LOOSE_GROUP):
+        group = loose[i : i + _LOOSE_GROUP]
+        times = [t for _, _, t in group]
+        cat.chunks.append(
+            _ChunkRef(
+                group[0][0],
+                0,
+                min(times),
+                max(times),
+                loose=[(o, n) for o, n, _ in group],
+            )
+        )
+    done = f"read {len(cat.chunks)} chunk(s) up to byte {pos} of {size}"
+    if damage is not None:
+        cat.problem = f"{cat.path}: {damage}; not closed (writer killed?) or cut: {done}"
+    elif not ended:
+        cat.problem = (
+            f"{cat.path}: no footer: the writer did not close the log (killed?); {done}, "
+            "messages of its last unwritten chunk are lost"
+        )
+    elif reason.startswith(("no summary section", "summary has no chunk index")):
+        cat.problem = None
+    else:
+        cat.problem = f"{cat.path}: {reason}; scanned the data section instead ({done})"
+
+
+# ---------------------------------------------------------------------- chunk content
+def _decompress(ref: _ChunkRef, data: bytes, usize: int, name: str) -> bytes:
+    if ref.compression == "":
+        return data
+    if ref.compression == "zstd":
+        import zstandard
+
+        out: bytes = zstandard.ZstdDecompressor().decompress(data, max_output_size=usize)
+        return out
+    if ref.compression == "lz4":
+        import lz4.frame
+
+        out = lz4.frame.decompress(data)
+        return out
+    raise LogError(
+        f"{name}: chunk at byte {ref.offset}: unsupported compression {ref.compression!r}"
+    )
+
+
+def _chunk_records(cat: _Catalog, f: IO[bytes], ref: _ChunkRef) -> bytes:
+    """The uncompressed records of a chunk (CRC checked); LogError when unreadable."""
+    where = f"{cat.path}: chunk at byte {ref.offset} (log time {ref.start}..{ref.end} ns)"
+    raw = _read_at(f, ref.offset, ref.length)
+    if len(raw) != ref.length:
+        raise LogError(f"{where}: file ends inside it")
+    try:
+        opcode, length = _REC.unpack_from(raw)
+        if opcode != OP_CHUNK or 9 + length != ref.length:
+            raise LogError(f"{where}: expected a Chunk record, found {_op_name(opcode)}")
+        cur = _Cur(raw, 9)
+        _start, _end, usize, crc = cur.unpack(struct.Struct("<QQQI"))
+        ref.compression = cur.string()
+        data = cur.take(cur.u64())
+    except (_Short, struct.error):
+        raise LogError(f"{where}: malformed chunk header") from None
+    try:
+        records = _decompress(ref, data, usize, cat.path)
+    except LogError:
+        raise
+    except Exception as exc:
+        raise LogError(f"{where}: {ref.compression} decompression failed: {exc}") from None
+    if len(records) != usize:
+        raise LogError(f"{where}: uncompressed size {len(records)} != recorded {usize}")
+    if crc != 0:
+        computed = zlib.crc32(records)
+        if computed != crc:
+            raise LogError(f"{where}: CRC mismatch (stored 0x{crc:08X}, computed 0x{computed:08X})")
+    return records
+
+
+def _chunk_messages(
+    cat: _Catalog, f: IO[bytes], ref: _ChunkRef, wanted: set[int] | None
+) -> list[tuple[int, int, bytes]]:
+    """(log_time, channel id, payload) of one chunk (or loose group), in file order.
+
+    Channel/schema records found inside the chunk are added to the catalog.
+    """
+    out: list[tuple[int, int, bytes]] = []
+    if ref.loose is not None:
+        for offset, length in ref.loose:
+            raw = _read_at(f, offset, length)
+            if len(raw) == length:
+                cid, _seq, log_time, _pt = _MSG_HEAD.unpack_from(raw, 9)
+                if wanted is None or cid in wanted or cid not in cat.channels:
+                    out.append((log_time, cid, raw[31:]))
+        return out
+    data = _chunk_records(cat, f, ref)
+    pos = 0
+    n = len(data)
+    unpack_rec = _REC.unpack_from
+    unpack_msg = _MSG_HEAD.unpack_from
+    try:
+        while pos < n:
+            opcode, length = unpack_rec(data, pos)
+            body = pos + 9
+            pos = body + length
+            if pos > n:
+                raise _Short
+            if opcode == OP_MESSAGE:
+                cid, _seq, log_time, _pt = unpack_msg(data, body)
+                if wanted is None or cid in wanted or cid not in cat.channels:
+                    out.append((log_time, cid, data[body + 22 : pos]))
+            elif opcode == OP_CHANNEL:
+                _add_channel(cat, _Cur(data, body, pos))
+            elif opcode == OP_SCHEMA:
+                _add_schema(cat, _Cur(data, body, pos))
+    except (_Short, struct.error):
+        raise LogError(
+            f"{cat.path}: chunk at byte {ref.offset}: malformed record inside it after "
+            f"{len(out)} message(s)"
+        ) from None
+    return out
+
+
+def _report(problems: list[str], text: str) -> None:
+    if text not in problems:
+        problems.append(text)
+
+
+def _iter_raw(
+    cat: _Catalog, f: IO[bytes], topics: set[str] | None, problems: list[str]
+) -> Iterator[tuple[int, int, bytes]]:
+    """(log_time, channel id, payload) of every readable message, in log-time order.
+
+    Chunks are loaded in order of their start time; messages are released once no
+    chunk still to be loaded can contain an earlier one (chunks may overlap in time).
+    """
+    wanted: set[int] | None = None
+    chunks = list(cat.chunks)
+    if topics is not None:
+        wanted = {cid for cid, ch in cat.channels.items() if ch.topic in topics}
+        # skip chunks whose message indexes say they have none of the wanted channels
+        chunks = [c for c in chunks if not c.index_offsets or wanted & c.index_offsets.keys()]
+    chunks.sort(key=lambda c: (c.start, c.offset))
+    key = itemgetter(0)
+    pending: list[tuple[int, int, bytes]] = []
+    for ref in chunks:
+        k = bisect.bisect_right(pending, ref.start, key=key)
+        if k:
+            yield from pending[:k]
+            del pending[:k]
+        try:
+            msgs = _chunk_messages(cat, f, ref, wanted)
+        except LogError as exc:
+            _report(problems, str(exc) + "; skipped it")
+            continue
+        except OSError as exc:
+            _report(problems, f"{cat.path}: cannot read chunk at byte {ref.offset}: {exc}")
+            continue
+        if topics is not None:
+            # channels defined inside chunks are only known now
+            wanted = {cid for cid, ch in cat.channels.items() if ch.topic in topics}
+            msgs = [m for m in msgs if m[1] in wanted]
+        pending.extend(msgs)
+        pending.sort(key=key)
+    yield from pending
+
+
+# ---------------------------------------------------------------------- public API
+def _finish(problems: list[str], sink: Problems, what: str) -> None:
+    if not problems:
+        return
+    if sink is not None:
+        sink.extend(p for p in problems if p not in sink)
+        return
+    more = f" (+{len(problems) - 1} more problem(s))" if len(problems) > 1 else ""
+    raise LogError(f"{problems[0]}{more}; {what}")
+
+
+def iter_messages(
+    path: PathLike, topics: Iterable[str] | None = None, *, problems: Problems = None
+) -> Iterator[tuple[str, int, dict[str, Any]]]:
+    """Yield ``(topic, log_time_ns, decoded JSON)`` in log-time order.
+
+    ``rig.CanFrame`` messages get their ``data`` decoded back to ``bytes``. With
+    ``problems=None`` a damaged file raises one LogError after every readable message
+    was yielded; pass a list to collect the one-line problems instead. A file that is
+    missing or not MCAP raises LogError at the call, not at the first ``next()``.
+    """
+    _open(path)[0].close()
+    wanted = None if topics is None else {topics} if isinstance(topics, str) else set(topics)
+    return _iter_messages(path, wanted, problems)
+
+
+def _iter_messages(
+    path: PathLike, wanted: set[str] | None, problems: Problems
+) -> Iterator[tuple[str, int, dict[str, Any]]]:
+    f, size = _open(path)
+    found: list[str] = []
+    count = 0
+    try:
+        cat = _catalog(path, f, size)
+        if cat.problem is not None:
+            found.append(cat.problem)
+        frame_channels: dict[int, bool] = {}
+        loads = json.loads
+        a2b = binascii.a2b_base64
+        for log_time, cid, payload in _iter_raw(cat, f, wanted, found):
+            ch = cat.channels.get(cid)
+            if ch is None:
+                _report(found, f"{cat.path}: message(s) on unknown channel id {cid}; skipped")
+                continue
+            if ch.encoding != "json":
+                _report(
+                    found,
+                    f"{cat.path}: channel {ch.topic}: message encoding {ch.encoding!r} "
+                    "is not supported (json only); skipped",
+                )
+                continue
+            try:
+                obj = loads(payload)
+                is_frame = frame_channels.get(cid)
+                if is_frame is None:
+                    schema = cat.schemas.get(ch.schema_id)
+                    is_frame = frame_channels[cid] = (
+                        schema is not None and schema.name == SCHEMA_FRAME
+                    )
+                if is_frame:
+                    obj["data"] = a2b(obj["data"])
+            except (ValueError, TypeError, KeyError, binascii.Error) as exc:
+                _report(
+                    found,
+                    f"{cat.path}: channel {ch.topic}: undecodable message at log time "
+                    f"{log_time} ns ({type(exc).__name__}); skipped",
+                )
+                continue
+            if not isinstance(obj, dict):
+                _report(found, f"{cat.path}: channel {ch.topic}: message is not a JSON object")
+                continue
+            count += 1
+            yield ch.topic, log_time, obj
+    finally:
+        f.close()
+    _finish(found, problems, f"read {count} message(s)")
+
+
+def read_attachments(path: PathLike, *, problems: Problems = None) -> dict[str, bytes]:
+    """Attachments by name (a later one of the same name wins); CRCs are checked."""
+    f, size = _open(path)
+    found: list[str] = []
+    out: dict[str, bytes] = {}
+    try:
+        cat = _catalog(path, f, size)
+        for ref in cat.attachments:
+            raw = _read_at(f, ref.offset, ref.length)
+            where = f"{cat.path}: attachment {ref.name!r} at byte {ref.offset}"
+            try:
+                opcode, length = _REC.unpack_from(raw)
+                if opcode != OP_ATTACHMENT or 9 + length != len(raw):
+                    raise _Short
+                cur = _Cur(raw, 9)
+                cur.u64()
+                cur.u64()
+                name, _media = cur.string(), cur.string()
+                data = cur.take(cur.u64())
+                body_end = cur.pos
+                crc = cur.u32()
+            except (_Short, struct.error):
+                _report(found, f"{where}: malformed or cut; skipped")
+                continue
+            if crc != 0 and zlib.crc32(raw[9:body_end]) != crc:
+                _report(found, f"{where}: CRC mismatch; skipped")
+                continue
+            out[name] = data
+    finally:
+        f.close()
+    _finish(found, problems, f"read {len(out)} attachment(s)")
+    return out
+
+
+def _metadata(cat: _Catalog, f: IO[bytes], found: list[str]) -> dict[str, dict[str, str]]:
+    out: dict[str, dict[str, str]] = {}
+    if cat.metadata is not None:
+        for name, values in cat.metadata:
+            out.setdefault(name, {}).update(values)
+        return out
+    for offset, length, name in cat.metadata_refs:
+        raw = _read_at(f, offset, length)
+        try:
+            opcode, rlen = _REC.unpack_from(raw)
+            if opcode != OP_METADATA or 9 + rlen != len(raw):
+                raise _Short
+            cur = _Cur(raw, 9)
+            rname = cur.string()
+            out.setdefault(rname, {}).update(cur.string_map())
+        except (_Short, struct.error):
+            _report(found, f"{cat.path}: metadata {name!r} at byte {offset}: malformed; skipped")
+    return out
+
+
+def read_metadata(path: PathLike, *, problems: Problems = None) -> dict[str, dict[str, str]]:
+    """Metadata records by name (records of the same name are merged)."""
+    f, size = _open(path)
+    found: list[str] = []
+    try:
+        out = _metadata(_catalog(path, f, size), f, found)
+    finally:
+        f.close()
+    _finish(found, problems, f"read {len(out)} metadata record(s)")
+    return out
+
+
+def _index_times(f: IO[bytes], offset: int, cid: int) -> array[int] | None:
+    head = _read_at(f, offset, 15)
+    if len(head) < 15:
+        return None
+    opcode, _length, rcid, n = struct.unpack("<BQHI", head)
+    if opcode != OP_MESSAGE_INDEX or rcid != cid or n % 16:
+        return None
+    raw = f.read(n)
+    if len(raw) != n:
+        return None
+    pairs = array("Q")
+    pairs.frombytes(raw)
+    if _BIG_ENDIAN:
+        pairs.byteswap()
+    return pairs[0::2]
+
+
+def _times_from_indexes(cat: _Catalog, f: IO[bytes]) -> dict[int, tuple[int, int]] | None:
+    """First/last log time per channel from the message indexes of the fewest chunks."""
+    out: dict[int, tuple[int, int]] = {}
+    for cid in cat.channels:
+        with_c = [c for c in cat.chunks if cid in c.index_offsets]
+        if not with_c:
+            continue
+        first: int | None = None
+        for c in sorted(with_c, key=lambda c: c.start):
+            if first is not None and c.start >= first:
+                break
+            times = _index_times(f, c.index_offsets[cid], cid)
+            if times is None:
+                return None
+            if times:
+                first = min(times) if first is None else min(first, min(times))
+        last: int | None = None
+        for c in sorted(with_c, key=lambda c: c.end, reverse=True):
+            if last is not None and c.end <= last:
+                break
+            times = _index_times(f, c.index_offsets[cid], cid)
+            if times is None:
+                return None
+            if times:
+                last = max(times) if last is None else max(last, max(times))
+        if first is not None and last is not None:
+            out[cid] = (first, last)
+    return out
+
+
+def read_info(path: PathLike) -> LogInfo:
+    """Channels, counts, time range, attachments and metadata of a log.
+
+    A damaged log does not raise: ``complete`` is False and ``problem`` says what is
+    wrong; counts then cover what could be recovered.
+    """
+    f, size = _open(path)
+    found: list[str] = []
+    try:
+        cat = _catalog(path, f, size)
+        counts: dict[int, int] = {}
+        ranges: dict[int, tuple[int, int]] | None = None
+        if cat.complete and cat.stats is not None and all(c.index_offsets for c in cat.chunks):
+            counts = dict(cat.stats.counts)
+            ranges = _times_from_indexes(cat, f)
+        if ranges is None:  # count by reading every chunk
+            counts = {}
+            ranges = {}
+            for ref in cat.chunks:
+                try:
+                    msgs = _chunk_messages(cat, f, ref, None)
+                except LogError as exc:
+                    _report(found, str(exc) + "; not counted")
+                    continue
+                for log_time, cid, _payload in msgs:
+                    counts[cid] = counts.get(cid, 0) + 1
+                    r = ranges.get(cid)
+                    if r is None:
+                        ranges[cid] = (log_time, log_time)
+                    elif log_time < r[0] or log_time > r[1]:
+                        ranges[cid] = (min(r[0], log_time), max(r[1], log_time))
+        metadata = _metadata(cat, f, found)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read log: {exc.strerror or exc}") from None
+    finally:
+        f.close()
+    channels: list[ChannelInfo] = []
+    for cid in sorted(cat.channels):
+        ch = cat.channels[cid]
+        schema = cat.schemas.get(ch.schema_id)
+        r = ranges.get(cid)
+        channels.append(
+            ChannelInfo(
+                topic=ch.topic,
+                schema=schema.name if schema is not None else "",
+                encoding=ch.encoding,
+                count=counts.get(cid, 0),
+                first_ns=r[0] if r else None,
+                last_ns=r[1] if r else None,
+            )
+        )
+    firsts = [c.first_ns for c in channels if c.first_ns is not None]
+    lasts = [c.last_ns for c in channels if c.last_ns is not None]
+    problem = cat.problem
+    if found:
+        extra = "; ".join(found)
+        problem = extra if problem is None else f"{problem}; {extra}"
+    return LogInfo(
+        path=str(path),
+        channels=channels,
+        start_ns=min(firsts) if firsts else None,
+        end_ns=max(lasts) if lasts else None,
+        message_count=sum(c.count for c in channels),
+        attachments=[(a.name, a.media_type, a.size) for a in cat.attachments],
+        metadata=metadata,
+        complete=cat.complete,
+        problem=problem,
+        profile=cat.profile,
+        library=cat.library,
+        size=size,
+        chunk_count=sum(1 for c in cat.chunks if c.loose is None),
+        compression=sorted({c.compression or "none" for c in cat.chunks if c.loose is None}),
+    )
+
+
+def _fmt_s(ns: int) -> str:
+    return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
+
+
+def _fmt_size(n: int) -> str:
+    if n < 1024:
+        return f"{n} B"
+    if n < 1024 * 1024:
+        return f"{n / 1024:.1f} KiB"
+    return f"{n / (1024 * 1024):.1f} MiB"
+
+
+def format_info(info: LogInfo) -> str:
+    """Human text for ``rig log info FILE``."""
+    lines: list[str] = []
+    state = "complete" if info.complete else "INCOMPLETE (no summary)"
+    lines.append(f"file:      {info.path}  ({_fmt_size(info.size)}, {state})")
+    if info.profile or info.library:
+        lines.append(f"profile:   {info.profile or '-'}   library: {info.library or '-'}")
+    if info.problem:
+        lines.append(f"problem:   {info.problem}")
+    lines.append(
+        f"chunks:    {info.chunk_count}  compression: {', '.join(info.compression) or '-'}"
+    )
+    lines.append(f"messages:  {info.message_count}")
+    if info.start_ns is not None and info.end_ns is not None:
+        duration = (info.end_ns - info.start_ns) / 1e9
+        lines.append(
+            f"time:      {_fmt_s(info.start_ns)} s .. {_fmt_s(info.end_ns)} s  ({duration:.3f} s)"
+        )
+        lines.append(f"           {info.start_ns} ns .. {info.end_ns} ns")
+    else:
+        lines.append("time:      - (no messages)")
+    lines.append(f"channels:  {len(info.channels)}")
+    if info.channels:
+        tw = max(len("topic"), *(len(c.topic) for c in info.channels))
+        sw = max(len("schema"), *(len(c.schema) for c in info.channels))
+        lines.append(f"  {'topic':<{tw}}  {'schema':<{sw}}  {'count':>9}  first_s .. last_s")
+        for c in info.channels:
+            span = (
+                f"{_fmt_s(c.first_ns)} .. {_fmt_s(c.last_ns)}"
+                if c.first_ns is not None and c.last_ns is not None
+                else "-"
+            )
+            lines.append(f"  {c.topic:<{tw}}  {c.schema:<{sw}}  {c.count:>9}  {span}")
+    lines.append(f"attachments: {len(info.attachments)}")
+    for name, media_type, size in info.attachments:
+        lines.append(f"  {name}  {media_type}  {size} bytes")
+    lines.append(f"metadata:  {len(info.metadata)}")
+    for name, values in info.metadata.items():
+        lines.append(f"  {name}:")
+        for key, value in values.items():
+            shown = value if len(value) <= 120 else value[:117] + "..."
+            lines.append(f"    {key} = {shown}")
+    return "\n".join(lines)
+
+
+def main_info(path: str) -> int:
+    """``rig log info FILE``: 0 = fine, 1 = damaged but read (problem on stderr), 2 = error."""
+    try:
+        info = read_info(path)
+    except LogError as exc:
+        print(f"rig log info: {exc}", file=sys.stderr)
+        return 2
+    print(format_info(info))
+    if info.problem:
+        print(f"rig log info: warning: {info.problem}", file=sys.stderr)
+        return 1
+    return 0
+
+
+__all__ = [
+    "ChannelInfo",
+    "LogInfo",
+    "format_info",
+    "iter_messages",
+    "main_info",
+    "read_attachments",
+    "read_info",
+    "read_metadata",
+]
