@@ -262,8 +262,8 @@ class _Chunk:
         self.uncompressed_size = 0
         self.message_index_offsets: dict[int, int] = {}
         self.message_index_length = 0
-        # channel id -> (count, first_ns, last_ns) over all chunks up to this one
-        self.totals: dict[int, tuple[int, int, int]] = {}
+        # channel id -> message count over all chunks up to this one
+        self.totals: dict[int, int] = {}
 
 
 class RunLogWriter:
@@ -306,6 +306,9 @@ class RunLogWriter:
         self.chunk_size = chunk_size
         self._compress_name = "" if compression == "none" else compression
         self._compress: Callable[[bytes | bytearray], bytes] = _make_compressor(compression)
+        import numpy
+
+        self._np = numpy
 
         self._closed = False
         self._pos = 0  # bytes of the file known to be completely written
@@ -480,8 +483,12 @@ class RunLogWriter:
         t0 = time.perf_counter_ns()
         crc = zlib.crc32(buf)
         compressed = self._compress(buf)
-        start = min(min(t) for _, t, _ in used)
-        end = max(max(t) for _, t, _ in used)
+        # min()/max() over an array('Q') box every element (~0.1 µs each): use numpy
+        all_times = array("Q")
+        for _, times, _ in used:
+            all_times.extend(times)
+        view = self._np.frombuffer(all_times, dtype=self._np.uint64)
+        start, end = int(view.min()), int(view.max())
         body_head = (
             struct.pack("<QQQI", start, end, len(buf), crc)
             + _s(self._compress_name)
@@ -505,13 +512,7 @@ class RunLogWriter:
             index_records.append(rec)
             index_records.append(pairs.tobytes())
             pos += len(rec) + 16 * n
-            tmin, tmax = min(times), max(times)
-            prev = totals.get(cid)
-            totals[cid] = (
-                (n, tmin, tmax)
-                if prev is None
-                else (prev[0] + n, min(prev[1], tmin), max(prev[2], tmax))
-            )
+            totals[cid] = totals.get(cid, 0) + n
         try:
             self._write(chunk_head, compressed, *index_records)
             self._f.flush()
@@ -543,7 +544,7 @@ class RunLogWriter:
         out: dict[str, int] = {}
         for channel in self._channels:
             cid = channel.id
-            done = totals.get(cid, (0, 0, 0))[0]
+            done = totals.get(cid, 0)
             current = len(chunk.offs[cid]) if cid < len(chunk.offs) else 0
             out[channel.topic] = done + current
         return out
@@ -846,10 +847,10 @@ class RunLogWriter:
         groups.append((OP_SCHEMA, [rec for _, rec in self._schemas]))
         groups.append((OP_CHANNEL, list(self._channel_records)))
         totals = self._done[-1].totals if self._done else {}
-        message_count = sum(t[0] for t in totals.values())
-        start = min((t[1] for t in totals.values()), default=0)
-        end = max((t[2] for t in totals.values()), default=0)
-        counts = b"".join(struct.pack("<HQ", cid, t[0]) for cid, t in sorted(totals.items()))
+        message_count = sum(totals.values())
+        start = min((c.start for c in self._done), default=0)
+        end = max((c.end for c in self._done), default=0)
+        counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in sorted(totals.items()))
         statistics = _record(
             OP_STATISTICS,
             struct.pack(

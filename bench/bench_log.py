@@ -1,0 +1,220 @@
+"""Benchmark the MCAP run-log writer as the 1 kHz loop uses it.
+
+Measures, per compression (zstd = the writer's level, zstd at level 3 for comparison,
+lz4, none):
+
+* µs per ``frame()`` call, CPU (``time.process_time_ns``) and wall (``perf_counter_ns``),
+  chunk closes included (that is what the loop pays on average);
+* µs per ``signals()`` call with 6 signals;
+* the worst and mean chunk-close time (compress + CRC + write + flush), which is the
+  one call per chunk that is much slower than the others;
+* bytes per message on disk.
+
+A reference row times ``mcap.writer.Writer.add_message`` with the same payloads.
+
+Run: ``python bench/bench_log.py [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+if __package__ in (None, ""):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from rig.log import writer as writer_module
+from rig.log.writer import RunLogWriter
+
+T0_NS = 1_700_000_000_000_000_000
+IDS = (0x100, 0x101, 0x120, 0x200, 0x210, 0x300, 0x18FF50E5, 0x7E0)
+
+
+def _payloads(n: int) -> list[bytes]:
+    """Frames like the rig's: E2E CRC + counter bytes changing, slowly moving signals."""
+    out = []
+    for i in range(n):
+        counter = i & 0x0F
+        speed = (i * 7) & 0xFFFF
+        crc = (i * 31 + 7) & 0xFF
+        out.append(bytes((crc, counter, speed & 0xFF, speed >> 8, 0x40, i >> 8 & 0xFF, 0x00, 0x10)))
+    return out
+
+
+def _frames(path: Path, compression: str, n: int) -> dict[str, Any]:
+    payloads = _payloads(n)
+    w = RunLogWriter(path, compression=compression)
+    frame = w.frame
+    c0 = time.process_time_ns()
+    p0 = time.perf_counter_ns()
+    for i in range(n):
+        ident = IDS[i & 7]
+        frame(
+            T0_NS + i * 125_000,
+            "rx" if i & 1 else "tx",
+            ident,
+            payloads[i],
+            is_extended=ident > 0x7FF,
+            message="EngineData",
+        )
+    p1 = time.perf_counter_ns()
+    c1 = time.process_time_ns()
+    chunks_before_close = w.chunk_count
+    close_max = w.chunk_close_max_ns
+    close_total = w.chunk_close_total_ns
+    w.close()
+    size = path.stat().st_size
+    return {
+        "case": "frame",
+        "compression": compression,
+        "n": n,
+        "cpu_us": (c1 - c0) / n / 1e3,
+        "wall_us": (p1 - p0) / n / 1e3,
+        "chunks": chunks_before_close,
+        "chunk_close_max_ms": close_max / 1e6,
+        "chunk_close_mean_ms": close_total / max(chunks_before_close, 1) / 1e6,
+        "bytes_per_msg": size / n,
+    }
+
+
+def _signals(path: Path, compression: str, n: int) -> dict[str, Any]:
+    """signals() alone: the value dicts (as the codec would return them) are made first."""
+    samples = []
+    for i in range(min(n, 20_000)):
+        x = i * 0.001
+        samples.append(
+            {
+                "EngineData_CRC": i & 0xFF,
+                "EngineData_Counter": i & 0x0F,
+                "EngineData_Speed": 1500.0 + x,
+                "EngineData_Torque": 120.25 - x,
+                "EngineData_Temp": 88.5 + (i % 7) * 0.1,
+                "EngineData_Pedal": x % 100.0,
+            }
+        )
+    m = len(samples)
+    w = RunLogWriter(path, compression=compression)
+    signals = w.signals
+    c0 = time.process_time_ns()
+    p0 = time.perf_counter_ns()
+    for i in range(n):
+        signals(T0_NS + i * 1_000_000, "EngineData", samples[i % m])
+    p1 = time.perf_counter_ns()
+    c1 = time.process_time_ns()
+    chunks = w.chunk_count
+    close_max = w.chunk_close_max_ns
+    close_total = w.chunk_close_total_ns
+    w.close()
+    return {
+        "case": "signals(6)",
+        "compression": compression,
+        "n": n,
+        "cpu_us": (c1 - c0) / n / 1e3,
+        "wall_us": (p1 - p0) / n / 1e3,
+        "chunks": chunks,
+        "chunk_close_max_ms": close_max / 1e6,
+        "chunk_close_mean_ms": close_total / max(chunks, 1) / 1e6,
+        "bytes_per_msg": path.stat().st_size / n,
+    }
+
+
+def _reference(path: Path, n: int) -> dict[str, Any]:
+    """The same frame messages through mcap.writer.Writer (payload built beforehand)."""
+    from mcap.writer import CompressionType, Writer
+
+    payloads = _payloads(n)
+    ref = RunLogWriter(path.with_suffix(".tmp"), compression="none")
+    # the JSON text the rig writer produces, made outside the timed loop
+    texts = []
+    for i in range(n):
+        ident = IDS[i & 7]
+        ref.frame(T0_NS, "rx", ident, payloads[i], is_extended=ident > 0x7FF, message="EngineData")
+    ref.close()
+    from rig.log.reader import iter_messages
+
+    for _topic, _t, obj in iter_messages(path.with_suffix(".tmp")):
+        import base64
+        import json
+
+        obj["data"] = base64.b64encode(obj["data"]).decode()
+        texts.append(json.dumps(obj, separators=(",", ":")).encode())
+    os.unlink(path.with_suffix(".tmp"))
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=512 * 1024, compression=CompressionType.ZSTD)
+        w.start("rig", "bench")
+        sid = w.register_schema("rig.CanFrame", "jsonschema", b"{}")
+        cid = w.register_channel("/can/rx", "json", sid)
+        add = w.add_message
+        c0 = time.process_time_ns()
+        p0 = time.perf_counter_ns()
+        for i in range(n):
+            t = T0_NS + i * 125_000
+            add(cid, t, texts[i], t)
+        p1 = time.perf_counter_ns()
+        c1 = time.process_time_ns()
+        w.finish()  # type: ignore[no-untyped-call]
+    return {
+        "case": "mcap.Writer.add_message (ref, JSON prebuilt)",
+        "compression": "zstd(3)",
+        "n": n,
+        "cpu_us": (c1 - c0) / n / 1e3,
+        "wall_us": (p1 - p0) / n / 1e3,
+        "chunks": 0,
+        "chunk_close_max_ms": float("nan"),
+        "chunk_close_mean_ms": float("nan"),
+        "bytes_per_msg": path.stat().st_size / n,
+    }
+
+
+def run(quick: bool = False) -> list[dict[str, Any]]:
+    """Run every case; ``quick`` uses fewer messages (a few seconds in total)."""
+    n_frames = 30_000 if quick else 300_000
+    n_signals = 10_000 if quick else 100_000
+    rows: list[dict[str, Any]] = []
+    level = writer_module.ZSTD_LEVEL
+    with tempfile.TemporaryDirectory() as tmp:
+        d = Path(tmp)
+        for compression in ("zstd", "lz4", "none"):
+            rows.append(_frames(d / f"frames_{compression}.mcap", compression, n_frames))
+            rows.append(_signals(d / f"signals_{compression}.mcap", compression, n_signals))
+        if level != 3:
+            try:
+                writer_module.ZSTD_LEVEL = 3  # type: ignore[misc]
+                row = _frames(d / "frames_zstd3.mcap", "zstd", n_frames)
+            finally:
+                writer_module.ZSTD_LEVEL = level  # type: ignore[misc]
+            row["compression"] = "zstd(3)"
+            rows.append(row)
+        for row in rows:
+            if row["compression"] == "zstd":
+                row["compression"] = f"zstd({level})"
+        rows.append(_reference(d / "reference.mcap", n_frames))
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer messages")
+    args = parser.parse_args()
+    rows = run(quick=args.quick)
+    head = (
+        f"{'case':<46} {'compr':<8} {'n':>7} {'cpu µs':>7} {'wall µs':>8} "
+        f"{'chunks':>6} {'close max ms':>12} {'close mean ms':>13} {'B/msg':>6}"
+    )
+    print(head)
+    print("-" * len(head))
+    for r in rows:
+        print(
+            f"{r['case']:<46} {r['compression']:<8} {r['n']:>7} {r['cpu_us']:>7.2f} "
+            f"{r['wall_us']:>8.2f} {r['chunks']:>6} {r['chunk_close_max_ms']:>12.2f} "
+            f"{r['chunk_close_mean_ms']:>13.2f} {r['bytes_per_msg']:>6.1f}"
+        )
+
+
+if __name__ == "__main__":
+    main()

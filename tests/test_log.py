@@ -1,0 +1,570 @@
+"""MCAP run log: writer, reader (incl. truncated/killed files) and exports."""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import can
+import pytest
+from mcap.reader import make_reader
+
+from rig.errors import LogError
+from rig.log import (
+    RunLogWriter,
+    export_asc,
+    export_candump,
+    export_csv,
+    format_info,
+    iter_messages,
+    main_export,
+    main_info,
+    read_attachments,
+    read_info,
+    read_metadata,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+T0 = 1_700_000_000_123_456_789
+DBC_TEXT = b'VERSION ""\n\nBU_: ECU\n'
+CONFIG_TEXT = b"rig:\n  rate_hz: 1000\n"
+
+# (direction, log_time_ns, id, data, flags) of every frame the sample log holds
+FRAMES: list[tuple[str, int, int, bytes, dict[str, Any]]] = [
+    ("rx", T0 + 0, 0x123, bytes.fromhex("DEADBEEF"), {"message": "EngineData"}),
+    (
+        "tx",
+        T0 + 1_000,
+        0x1ABCDEF0 & 0x1FFFFFFF,
+        bytes.fromhex("0102030405060708"),
+        {"is_extended": True},
+    ),
+    (
+        "rx",
+        T0 + 2_000,
+        0x456,
+        bytes(range(12)),
+        {"is_fd": True, "bitrate_switch": True, "message": "FdMessage"},
+    ),
+    ("rx", T0 + 3_000, 0x80, bytes(8), {"is_error": True}),
+    ("tx", T0 + 4_000, 0x7FF, b"", {"is_remote": True, "dlc": 4}),
+    ("tx", T0 + 5_000, 0x001, b"\x00", {"channel": "can1"}),
+]
+
+
+def _write_sample(
+    path: Path, *, compression: str = "zstd", chunk_size: int = 4096
+) -> dict[str, int]:
+    """A log with every kind of content; returns the expected count per topic."""
+    with RunLogWriter(path, compression=compression, chunk_size=chunk_size) as w:
+        w.add_metadata("run", {"run_id": "r-42", "operator": "ci"})
+        w.add_attachment("vehicle.dbc", DBC_TEXT, media_type="text/x-dbc", log_time_ns=T0)
+        w.add_attachment("rig.yaml", CONFIG_TEXT, media_type="application/yaml", log_time_ns=T0)
+        for direction, t, ident, data, flags in FRAMES:
+            w.frame(t, direction, ident, data, **flags)
+        for i in range(300):  # enough to span several chunks
+            t = T0 + 10_000 + i * 1_000_000
+            w.frame(
+                t, "rx", 0x100 + (i % 3), bytes([i & 0xFF, 1, 2, 3, 4, 5, 6, 7]), message="Bulk"
+            )
+            w.signals(
+                t,
+                "EngineData",
+                {
+                    "EngineData_Speed": 1000.0 + i,
+                    "EngineData_Torque": -12.5,
+                    "EngineData_Counter": i & 0xF,
+                    "EngineData_Mode": "RUN" if i % 2 else "IDLE",
+                    "EngineData_Temp": math.nan if i == 5 else 88.25,
+                    "EngineData_CRC": 0xA5,
+                },
+            )
+            if i % 10 == 0:
+                w.node(t, "plant", {"x": i * 0.5, "saturated": i % 20 == 0, "state": "ok"})
+        w.signals(T0 + 400_000_000, "Brake", {"Brake_Pressure": 12.0})
+        w.stats(T0 + 500_000_000, {"cycles": 300, "period_ns": {"max": 1_200_000, "mean": 1.0e6}})
+        w.event(T0 + 600_000_000, "e2e", "CRC mismatch", message="EngineData", counter=3)
+        w.event(T0 + 700_000_000, "timeout", "Brake missing for 50 ms", message="Brake")
+        counts = w.counts
+    return counts
+
+
+EXPECTED = {
+    "/can/rx": 3 + 300,
+    "/can/tx": 3,
+    "/rig/events": 2,
+    "/signals/EngineData": 300,
+    "/nodes/plant": 30,
+    "/signals/Brake": 1,
+    "/rig/stats": 1,
+}
+
+
+@pytest.fixture(scope="module")
+def sample(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("log") / "run.mcap"
+    counts = _write_sample(path)
+    assert counts == EXPECTED
+    return path
+
+
+# ---------------------------------------------------------------------- plain mcap reader
+@pytest.mark.parametrize("compression", ["zstd", "lz4", "none"])
+def test_plain_mcap_reader_reads_everything(tmp_path: Path, compression: str) -> None:
+    path = tmp_path / f"run_{compression}.mcap"
+    assert _write_sample(path, compression=compression) == EXPECTED
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        stats = summary.statistics
+        by_topic = {
+            c.topic: stats.channel_message_counts.get(cid, 0) for cid, c in summary.channels.items()
+        }
+        assert by_topic == EXPECTED
+        assert stats.message_count == sum(EXPECTED.values())
+        assert stats.message_start_time == T0
+        assert stats.message_end_time == T0 + 700_000_000
+        assert len(summary.chunk_indexes) > 3
+        assert all(s.encoding == "jsonschema" for s in summary.schemas.values())
+        assert all(c.message_encoding == "json" for c in summary.channels.values())
+        frame_schema = next(s for s in summary.schemas.values() if s.name == "rig.CanFrame")
+        props = json.loads(frame_schema.data)["properties"]
+        assert props["data"]["contentEncoding"] == "base64"
+
+        seen: dict[str, int] = {}
+        last = 0
+        first_frames: list[tuple[str, int, dict[str, Any]]] = []
+        for _schema, channel, message in reader.iter_messages(log_time_order=True):
+            seen[channel.topic] = seen.get(channel.topic, 0) + 1
+            assert isinstance(message.log_time, int) and message.log_time >= last
+            assert message.publish_time == message.log_time
+            last = message.log_time
+            obj = json.loads(message.data)
+            if channel.topic.startswith("/can/") and len(first_frames) < len(FRAMES):
+                first_frames.append((channel.topic, message.log_time, obj))
+        assert seen == EXPECTED
+        tx = first_frames[1]
+        assert tx[0] == "/can/tx" and tx[1] == T0 + 1_000
+        assert tx[2]["extended"] is True
+        assert base64.b64decode(tx[2]["data"]) == bytes.fromhex("0102030405060708")
+
+        attachments = {
+            a.name: (a.media_type, a.data, a.log_time) for a in reader.iter_attachments()
+        }
+        assert attachments == {
+            "vehicle.dbc": ("text/x-dbc", DBC_TEXT, T0),
+            "rig.yaml": ("application/yaml", CONFIG_TEXT, T0),
+        }
+        metadata = {m.name: m.metadata for m in reader.iter_metadata()}
+        assert metadata == {"run": {"run_id": "r-42", "operator": "ci"}}
+
+
+# ---------------------------------------------------------------------- our reader
+def test_read_info(sample: Path) -> None:
+    info = read_info(sample)
+    assert info.complete and info.problem is None
+    assert {c.topic: c.count for c in info.channels} == EXPECTED
+    assert info.message_count == sum(EXPECTED.values())
+    assert info.start_ns == T0 and info.end_ns == T0 + 700_000_000
+    by_topic = {c.topic: c for c in info.channels}
+    assert by_topic["/can/tx"].first_ns == T0 + 1_000
+    assert by_topic["/can/tx"].last_ns == T0 + 5_000
+    assert by_topic["/signals/EngineData"].schema == "rig.Signals.EngineData"
+    assert by_topic["/rig/stats"].first_ns == T0 + 500_000_000
+    assert info.attachments == [
+        ("vehicle.dbc", "text/x-dbc", len(DBC_TEXT)),
+        ("rig.yaml", "application/yaml", len(CONFIG_TEXT)),
+    ]
+    assert info.metadata == {"run": {"run_id": "r-42", "operator": "ci"}}
+    assert info.chunk_count > 3 and info.compression == ["zstd"]
+
+
+def test_iter_messages_round_trip(sample: Path) -> None:
+    frames = list(iter_messages(sample, ["/can/rx", "/can/tx"]))
+    assert len(frames) == EXPECTED["/can/rx"] + EXPECTED["/can/tx"]
+    for (direction, t, ident, data, flags), (topic, log_time, obj) in zip(
+        FRAMES, frames, strict=False
+    ):
+        assert topic == f"/can/{direction}"
+        assert log_time == t
+        assert obj["id"] == ident and obj["data"] == data
+        assert obj["extended"] is bool(flags.get("is_extended"))
+        assert obj["fd"] is bool(flags.get("is_fd"))
+        assert obj["brs"] is bool(flags.get("bitrate_switch"))
+        assert obj["error"] is bool(flags.get("is_error"))
+        assert obj["remote"] is bool(flags.get("is_remote"))
+        assert obj["dlc"] == flags.get("dlc", len(data))
+        assert obj["bus"] == flags.get("channel", "can0")
+        assert obj["message"] == flags.get("message")
+
+    everything = list(iter_messages(sample))
+    assert len(everything) == sum(EXPECTED.values())
+    times = [t for _, t, _ in everything]
+    assert times == sorted(times)
+    signals = [o for topic, _, o in everything if topic == "/signals/EngineData"]
+    assert signals[0] == {
+        "EngineData_Speed": 1000.0,
+        "EngineData_Torque": -12.5,
+        "EngineData_Counter": 0,
+        "EngineData_Mode": "IDLE",
+        "EngineData_Temp": 88.25,
+        "EngineData_CRC": 0xA5,
+    }
+    assert signals[5]["EngineData_Temp"] is None  # NaN is stored as null (valid JSON)
+    node = next(o for topic, _, o in everything if topic == "/nodes/plant")
+    assert node == {"x": 0.0, "saturated": True, "state": "ok"}
+    stats = next(o for topic, _, o in everything if topic == "/rig/stats")
+    assert stats == {"cycles": 300, "period_ns": {"max": 1_200_000, "mean": 1.0e6}}
+    events = [o for topic, _, o in everything if topic == "/rig/events"]
+    assert events[0] == {
+        "kind": "e2e",
+        "text": "CRC mismatch",
+        "message": "EngineData",
+        "counter": 3,
+    }
+    assert events[1]["kind"] == "timeout"
+
+
+def test_attachments_and_metadata(sample: Path) -> None:
+    assert read_attachments(sample) == {"vehicle.dbc": DBC_TEXT, "rig.yaml": CONFIG_TEXT}
+    assert read_metadata(sample) == {"run": {"run_id": "r-42", "operator": "ci"}}
+
+
+def test_format_info_and_main_info(sample: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    text = format_info(read_info(sample))
+    assert "/signals/EngineData" in text and "300" in text
+    assert "1700000000.123456789 s" in text  # seconds ...
+    assert f"{T0} ns" in text  # ... and nanoseconds
+    assert "vehicle.dbc" in text and "run_id = r-42" in text
+    assert main_info(str(sample)) == 0
+    assert "/can/rx" in capsys.readouterr().out
+
+
+def test_main_info_not_mcap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "notes.mcap"
+    bad.write_text("hello\n")
+    assert main_info(str(bad)) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "notes.mcap" in err and "not an MCAP file" in err
+    assert main_info(str(tmp_path / "missing.mcap")) == 2
+    assert "missing.mcap" in capsys.readouterr().err
+
+
+def test_reads_files_of_the_mcap_library(tmp_path: Path) -> None:
+    """Channels inside chunks, messages out of order: plain MCAP from mcap.writer."""
+    from mcap.writer import Writer
+
+    path = tmp_path / "lib.mcap"
+    with open(path, "wb") as f:
+        w = Writer(f, chunk_size=1024)
+        w.start("x", "y")
+        sid = w.register_schema("s", "jsonschema", b"{}")
+        cid = w.register_channel("/a", "json", sid)
+        for i in range(200):
+            w.add_message(cid, 1000 - i, json.dumps({"i": i}).encode(), 0)
+        w.finish()  # type: ignore[no-untyped-call]
+    msgs = list(iter_messages(path))
+    assert [t for _, t, _ in msgs] == list(range(801, 1001))
+    info = read_info(path)
+    assert info.complete and info.channels[0].count == 200
+    assert (info.start_ns, info.end_ns) == (801, 1000)
+
+
+# ---------------------------------------------------------------------- writer contract
+def test_close_twice_and_write_after_close(tmp_path: Path) -> None:
+    w = RunLogWriter(tmp_path / "a.mcap")
+    w.frame(1, "rx", 1, b"\x01")
+    w.close()
+    w.close()
+    calls: list[Callable[[], None]] = [
+        lambda: w.frame(2, "rx", 1, b"\x01"),
+        lambda: w.signals(2, "M", {"a": 1.0}),
+        lambda: w.node(2, "n", {"a": 1.0}),
+        lambda: w.stats(2, {"a": 1}),
+        lambda: w.event(2, "info", "x"),
+        lambda: w.add_metadata("m", {"a": "b"}),
+        lambda: w.add_attachment("a", b"x"),
+    ]
+    for call in calls:
+        with pytest.raises(LogError, match="closed"):
+            call()
+    assert read_info(tmp_path / "a.mcap").message_count == 1
+    with RunLogWriter(tmp_path / "b.mcap") as w2:
+        w2.event(5, "info", "hello")
+    assert w2.closed
+    assert read_info(tmp_path / "b.mcap").complete
+
+
+@pytest.mark.parametrize(
+    ("call", "needle"),
+    [
+        (lambda w: w.frame(1, "up", 1, b""), "direction"),
+        (lambda w: w.frame(1, "rx", 0x800, b""), "0..0x7FF"),
+        (lambda w: w.frame(1, "rx", 0x20000000, b"", is_extended=True), "0..0x1FFFFFFF"),
+        (lambda w: w.frame(1, "rx", 1, bytes(9)), "at most 8"),
+        (lambda w: w.frame(1, "rx", 1, bytes(10), is_fd=True), "CAN FD"),
+        (lambda w: w.frame(-1, "rx", 1, b""), "log_time_ns"),
+        (lambda w: w.frame(1.5, "rx", 1, b""), "log_time_ns"),
+        (lambda w: w.frame(1, "rx", 1, "abc"), "bytes"),
+        (lambda w: w.signals(1, "M", {"a": object()}), "signals of M"),
+        (lambda w: w.signals(-5, "M", {"a": 1.0}), "log_time_ns"),
+        (lambda w: w.stats(1, {"a": object()}), "stats"),
+        (lambda w: w.add_metadata("m", {"a": 1}), "metadata"),
+        (lambda w: w.add_attachment("a", "text"), "bytes"),
+    ],
+)
+def test_bad_input_is_one_line_log_error(tmp_path: Path, call: Any, needle: str) -> None:
+    path = tmp_path / "bad.mcap"
+    with RunLogWriter(path) as w:
+        with pytest.raises(LogError) as info:
+            call(w)
+        message = str(info.value)
+        assert "\n" not in message and str(path) in message and needle in message
+        w.frame(10, "rx", 1, b"\x02")  # the writer is still usable
+    assert read_info(path).message_count == 1
+
+
+def test_bad_writer_options(tmp_path: Path) -> None:
+    with pytest.raises(LogError, match="compression must be one of"):
+        RunLogWriter(tmp_path / "a.mcap", compression="gzip")
+    with pytest.raises(LogError, match="chunk_size"):
+        RunLogWriter(tmp_path / "a.mcap", chunk_size=10)
+    with pytest.raises(LogError, match="cannot create"):
+        RunLogWriter(tmp_path / "no" / "such" / "dir.mcap")
+
+
+# ---------------------------------------------------------------------- damaged files
+def test_truncated_file_never_tracebacks(sample: Path, tmp_path: Path) -> None:
+    data = sample.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    total = sum(EXPECTED.values())
+    step = max(1, len(data) // 60)
+    for keep in [*range(0, len(data), step), len(data) - 1, len(data) - 30]:
+        cut.write_bytes(data[:keep])
+        try:
+            info = read_info(cut)
+        except LogError as exc:  # only when not even the magic is there
+            assert keep < 8 and "\n" not in str(exc) and "cut.mcap" in str(exc)
+            continue
+        assert not info.complete
+        assert info.problem is not None and "cut.mcap" in info.problem and "\n" not in info.problem
+        problems: list[str] = []
+        got = list(iter_messages(cut, problems=problems))
+        assert len(got) == info.message_count <= total
+        assert problems and all("\n" not in p for p in problems)
+        with pytest.raises(LogError) as strict:
+            list(iter_messages(cut))
+        assert "\n" not in str(strict.value) and "cut.mcap" in str(strict.value)
+    # cutting only the footer/summary loses no message
+    cut.write_bytes(data[:-30])
+    assert read_info(cut).message_count == total
+
+
+def test_corrupt_chunk_is_skipped_and_reported(sample: Path, tmp_path: Path) -> None:
+    data = bytearray(sample.read_bytes())
+    with open(sample, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    victim = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)[2]
+    middle = victim.chunk_start_offset + victim.chunk_length - 20
+    data[middle : middle + 8] = b"\xff" * 8
+    bad = tmp_path / "corrupt.mcap"
+    bad.write_bytes(bytes(data))
+    problems: list[str] = []
+    got = list(iter_messages(bad, problems=problems))
+    assert 0 < len(got) < sum(EXPECTED.values())
+    assert len(problems) == 1 and f"chunk at byte {victim.chunk_start_offset}" in problems[0]
+    info = read_info(bad)
+    assert info.complete and info.problem is None  # counts come from the intact summary
+    with pytest.raises(LogError, match=r"corrupt\.mcap: chunk at byte"):
+        list(iter_messages(bad))
+
+
+_KILL_CHILD = textwrap.dedent(
+    """
+    import sys, time
+    from rig.log import RunLogWriter
+    w = RunLogWriter(sys.argv[1], chunk_size=2048)
+    w.add_attachment("rig.yaml", b"rate: 1000")
+    i = 0
+    t0 = 1_700_000_000_000_000_000
+    print("ready", flush=True)
+    try:
+        while True:
+            w.frame(t0 + i * 1000, "rx", 0x100 + i % 7, bytes([i & 255] * 8))
+            w.signals(t0 + i * 1000, "M", {"a": i * 0.5, "b": i})
+            i += 1
+            if i % 50 == 0:
+                time.sleep(0.001)
+    finally:
+        w.close()
+    """
+)
+
+
+def _child(path: Path) -> subprocess.Popen[str]:
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", _KILL_CHILD, str(path)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+        env=env,
+    )
+    assert proc.stdout is not None and proc.stdout.readline().strip() == "ready"
+    deadline = time.monotonic() + 10
+    while path.stat().st_size < 40_000 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return proc
+
+
+def test_sigkill_leaves_recoverable_chunks(tmp_path: Path) -> None:
+    path = tmp_path / "killed.mcap"
+    proc = _child(path)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=10)
+    info = read_info(path)
+    assert not info.complete and info.problem is not None
+    assert "killed.mcap" in info.problem
+    counts = {c.topic: c.count for c in info.channels}
+    assert counts["/can/rx"] > 100 and counts["/signals/M"] > 100
+    assert info.attachments == [("rig.yaml", "text/plain", 10)]
+    problems: list[str] = []
+    msgs = list(iter_messages(path, problems=problems))
+    assert len(msgs) == info.message_count and problems
+
+
+def test_ctrl_c_closes_a_valid_file(tmp_path: Path) -> None:
+    path = tmp_path / "interrupted.mcap"
+    proc = _child(path)
+    proc.send_signal(signal.SIGINT)
+    proc.wait(timeout=10)
+    info = read_info(path)
+    assert info.complete and info.problem is None, info.problem
+    with open(path, "rb") as f:
+        reader = make_reader(f, validate_crcs=True)
+        n = sum(1 for _ in reader.iter_messages())
+        summary = reader.get_summary()
+    assert summary is not None and summary.statistics is not None
+    assert n == summary.statistics.message_count == info.message_count > 200
+    counts = {c.topic: c.count for c in info.channels}
+    assert abs(counts["/can/rx"] - counts["/signals/M"]) <= 1
+
+
+# ---------------------------------------------------------------------- exports
+def test_export_candump_exact(sample: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run.log"
+    n = export_candump(sample, out)
+    assert n == EXPECTED["/can/rx"] + EXPECTED["/can/tx"]
+    lines = out.read_text().splitlines()
+    assert lines[:6] == [
+        "(1700000000.123456) can0 123#DEADBEEF",
+        "(1700000000.123457) can0 1ABCDEF0#0102030405060708",
+        "(1700000000.123458) can0 456##1000102030405060708090A0B",
+        "(1700000000.123459) can0 20000080#0000000000000000",
+        "(1700000000.123460) can0 7FF#R4",
+        "(1700000000.123461) can1 001#00",
+    ]
+    assert lines[6] == "(1700000000.123466) can0 100#0001020304050607"
+    # python-can's candump reader agrees on the frames
+    back = list(can.CanutilsLogReader(out))
+    assert len(back) == n
+    assert back[2].is_fd and back[2].bitrate_switch and bytes(back[2].data) == bytes(range(12))
+    assert back[1].is_extended_id and back[1].arbitration_id == 0x1ABCDEF0
+    assert back[3].is_error_frame
+    assert back[4].is_remote_frame and back[4].dlc == 4
+
+
+def test_export_asc_read_back_by_python_can(sample: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run.asc"
+    n = export_asc(sample, out)
+    assert n == EXPECTED["/can/rx"] + EXPECTED["/can/tx"]
+    text = out.read_text()
+    assert text.startswith("date ") and "base hex  timestamps absolute" in text
+    assert "\n 0.000000 1  123             Rx   d 4 DE AD BE EF\n" in text
+    frames = list(iter_messages(sample, ["/can/rx", "/can/tx"]))
+    back = list(can.ASCReader(out))
+    assert len(back) == len(frames)
+    for (topic, t, f), m in zip(frames, back, strict=True):
+        assert abs(m.timestamp - (t - T0) / 1e9) < 1.5e-6
+        assert m.is_error_frame is f["error"]
+        if f["error"]:
+            continue  # ASC keeps no error-frame payload
+        assert m.arbitration_id == f["id"]
+        assert m.is_extended_id is f["extended"]
+        assert m.is_fd is f["fd"] and m.bitrate_switch is f["brs"]
+        assert m.is_remote_frame is f["remote"]
+        assert m.is_rx is (topic == "/can/rx")
+        assert m.dlc == f["dlc"]
+        assert bytes(m.data) == f["data"]
+        assert m.channel == (1 if f["bus"] == "can1" else 0)
+
+
+def test_export_csv_long(sample: Path, tmp_path: Path) -> None:
+    out = tmp_path / "signals.csv"
+    rows = export_csv(sample, out, messages=["EngineData"])
+    assert rows == 300 * 6
+    lines = out.read_text().splitlines()
+    t = T0 + 10_000
+    assert lines[:7] == [
+        "log_time_ns,time_s,message,signal,value",
+        f"{t},1700000000.123466789,EngineData,EngineData_Speed,1000.0",
+        f"{t},1700000000.123466789,EngineData,EngineData_Torque,-12.5",
+        f"{t},1700000000.123466789,EngineData,EngineData_Counter,0",
+        f"{t},1700000000.123466789,EngineData,EngineData_Mode,IDLE",
+        f"{t},1700000000.123466789,EngineData,EngineData_Temp,88.25",
+        f"{t},1700000000.123466789,EngineData,EngineData_CRC,165",
+    ]
+    nan_row = lines[1 + 5 * 6 + 4]
+    assert nan_row.endswith("EngineData,EngineData_Temp,")  # NaN -> empty cell
+    assert export_csv(sample, tmp_path / "all.csv") == 300 * 6 + 1
+    with pytest.raises(LogError, match="no signals of message 'Nope'"):
+        export_csv(sample, tmp_path / "x.csv", messages=["Nope"])
+
+
+def test_export_csv_wide(sample: Path, tmp_path: Path) -> None:
+    out_dir = tmp_path / "wide"
+    out_dir.mkdir()
+    assert export_csv(sample, out_dir) == 301  # a directory means wide, one CSV per message
+    engine = (out_dir / "EngineData.csv").read_text().splitlines()
+    assert engine[0] == (
+        "log_time_ns,time_s,EngineData_Speed,EngineData_Torque,EngineData_Counter,"
+        "EngineData_Mode,EngineData_Temp,EngineData_CRC"
+    )
+    assert engine[2] == f"{T0 + 1_010_000},1700000000.124466789,1001.0,-12.5,1,RUN,88.25,165"
+    assert len(engine) == 301
+    assert (out_dir / "Brake.csv").read_text().splitlines()[1].endswith(",12.0")
+    single = tmp_path / "wide.csv"
+    assert export_csv(sample, single, wide=True) == 301
+    header = single.read_text().splitlines()[0].split(",")
+    assert header[:3] == ["log_time_ns", "time_s", "message"] and "Brake_Pressure" in header
+
+
+def test_main_export(sample: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "x.log"
+    assert main_export(str(sample), "candump", str(out), None) == 0
+    assert f"wrote 306 frames (candump) to {out}" in capsys.readouterr().out
+    assert main_export(str(sample), "candump", str(out), ["EngineData"]) == 0
+    assert out.read_text() == "(1700000000.123456) can0 123#DEADBEEF\n"
+    assert main_export(str(sample), "pdf", None, None) == 2
+    assert "format must be one of" in capsys.readouterr().err
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(sample.read_bytes()[: sample.stat().st_size // 2])
+    assert main_export(str(cut), "csv", str(tmp_path / "cut.csv"), None) == 1
+    captured = capsys.readouterr()
+    assert "wrote" in captured.out and "warning" in captured.err and "cut.mcap" in captured.err
+    # the default output sits next to the log
+    assert main_export(str(sample), "asc", None, None) == 0
+    assert sample.with_suffix(".asc").exists()
+    sample.with_suffix(".asc").unlink()
