@@ -46,9 +46,31 @@ def _payloads(n: int) -> list[bytes]:
     return out
 
 
-def _frames(path: Path, compression: str, n: int) -> dict[str, Any]:
+def _timed_chunks(w: RunLogWriter) -> list[int]:
+    """Collect the duration of every chunk close (wraps the writer's internal method)."""
+    durations: list[int] = []
+    inner = w._finish_chunk
+
+    def timed() -> None:
+        t0 = time.perf_counter_ns()
+        inner()
+        durations.append(time.perf_counter_ns() - t0)
+
+    w._finish_chunk = timed  # type: ignore[method-assign]
+    return durations
+
+
+def _p90_ms(durations: list[int]) -> float:
+    if not durations:
+        return float("nan")
+    ordered = sorted(durations)
+    return ordered[min(len(ordered) - 1, int(0.9 * len(ordered)))] / 1e6
+
+
+def _frames(path: Path, compression: str, n: int, chunk_size: int = 512 * 1024) -> dict[str, Any]:
     payloads = _payloads(n)
-    w = RunLogWriter(path, compression=compression)
+    w = RunLogWriter(path, compression=compression, chunk_size=chunk_size)
+    durations = _timed_chunks(w)
     frame = w.frame
     c0 = time.process_time_ns()
     p0 = time.perf_counter_ns()
@@ -70,7 +92,9 @@ def _frames(path: Path, compression: str, n: int) -> dict[str, Any]:
     w.close()
     size = path.stat().st_size
     return {
-        "case": "frame",
+        "case": "frame"
+        if chunk_size == 512 * 1024
+        else f"frame, chunk_size {chunk_size // 1024} KiB",
         "compression": compression,
         "n": n,
         "cpu_us": (c1 - c0) / n / 1e3,
@@ -78,6 +102,7 @@ def _frames(path: Path, compression: str, n: int) -> dict[str, Any]:
         "chunks": chunks_before_close,
         "chunk_close_max_ms": close_max / 1e6,
         "chunk_close_mean_ms": close_total / max(chunks_before_close, 1) / 1e6,
+        "chunk_close_p90_ms": _p90_ms(durations),
         "bytes_per_msg": size / n,
     }
 
@@ -99,6 +124,7 @@ def _signals(path: Path, compression: str, n: int) -> dict[str, Any]:
         )
     m = len(samples)
     w = RunLogWriter(path, compression=compression)
+    durations = _timed_chunks(w)
     signals = w.signals
     c0 = time.process_time_ns()
     p0 = time.perf_counter_ns()
@@ -119,6 +145,7 @@ def _signals(path: Path, compression: str, n: int) -> dict[str, Any]:
         "chunks": chunks,
         "chunk_close_max_ms": close_max / 1e6,
         "chunk_close_mean_ms": close_total / max(chunks, 1) / 1e6,
+        "chunk_close_p90_ms": _p90_ms(durations),
         "bytes_per_msg": path.stat().st_size / n,
     }
 
@@ -167,6 +194,7 @@ def _reference(path: Path, n: int) -> dict[str, Any]:
         "chunks": 0,
         "chunk_close_max_ms": float("nan"),
         "chunk_close_mean_ms": float("nan"),
+        "chunk_close_p90_ms": float("nan"),
         "bytes_per_msg": path.stat().st_size / n,
     }
 
@@ -182,6 +210,10 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
         for compression in ("zstd", "lz4", "none"):
             rows.append(_frames(d / f"frames_{compression}.mcap", compression, n_frames))
             rows.append(_signals(d / f"signals_{compression}.mcap", compression, n_signals))
+        for compression in ("zstd", "lz4"):
+            for chunk_size in (128 * 1024, 256 * 1024):
+                path = d / f"frames_{compression}_{chunk_size}.mcap"
+                rows.append(_frames(path, compression, n_frames, chunk_size))
         if level != 3:
             try:
                 writer_module.ZSTD_LEVEL = 3  # type: ignore[misc]
@@ -204,15 +236,16 @@ def main() -> None:
     rows = run(quick=args.quick)
     head = (
         f"{'case':<46} {'compr':<8} {'n':>7} {'cpu µs':>7} {'wall µs':>8} "
-        f"{'chunks':>6} {'close max ms':>12} {'close mean ms':>13} {'B/msg':>6}"
+        f"{'chunks':>6} {'close mean ms':>13} {'p90 ms':>6} {'max ms':>6} {'B/msg':>6}"
     )
     print(head)
     print("-" * len(head))
     for r in rows:
         print(
             f"{r['case']:<46} {r['compression']:<8} {r['n']:>7} {r['cpu_us']:>7.2f} "
-            f"{r['wall_us']:>8.2f} {r['chunks']:>6} {r['chunk_close_max_ms']:>12.2f} "
-            f"{r['chunk_close_mean_ms']:>13.2f} {r['bytes_per_msg']:>6.1f}"
+            f"{r['wall_us']:>8.2f} {r['chunks']:>6} {r['chunk_close_mean_ms']:>13.2f} "
+            f"{r['chunk_close_p90_ms']:>6.2f} {r['chunk_close_max_ms']:>6.2f} "
+            f"{r['bytes_per_msg']:>6.1f}"
         )
 
 

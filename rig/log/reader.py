@@ -314,10 +314,10 @@ def _load_summary(cat: _Catalog, f: IO[bytes]) -> str | None:
         return "too short for a footer"
     tail = _read_at(f, size - _FOOTER_LEN - 8, _FOOTER_LEN + 8)
     if tail[-8:] != MAGIC:
-        return "no footer"
+        return "no footer at the end of the file"
     opcode, length = _REC.unpack_from(tail)
     if opcode != OP_FOOTER or length != 20:
-        return "no footer"
+        return "no footer at the end of the file"
     summary_start, _offset_start, crc = struct.unpack_from("<QQI", tail, 9)
     if summary_start == 0:
         return "no summary section (the writer wrote none)"
