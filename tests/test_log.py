@@ -92,12 +92,19 @@ def _write_sample(
             if i % 10 == 0:
                 w.node(t, "plant", {"x": i * 0.5, "saturated": i % 20 == 0, "state": "ok"})
         w.signals(T0 + 400_000_000, "Brake", {"Brake_Pressure": 12.0})
-        w.stats(T0 + 500_000_000, {"cycles": 300, "period_ns": {"max": 1_200_000, "mean": 1.0e6}})
+        w.stats(T0 + 500_000_000, STATS)
         w.event(T0 + 600_000_000, "e2e", "CRC mismatch", message="EngineData", counter=3)
         w.event(T0 + 700_000_000, "timeout", "Brake missing for 50 ms", message="Brake")
         counts = w.counts
     return counts
 
+
+STATS = {
+    "cycles": 300,
+    "period_ns": {"max": 1_200_000, "mean": 1.0e6},
+    "late": [0, 1, 2],
+    "last_error": None,
+}
 
 EXPECTED = {
     "/can/rx": 3 + 300,
@@ -170,6 +177,47 @@ def test_plain_mcap_reader_reads_everything(tmp_path: Path, compression: str) ->
         assert metadata == {"run": {"run_id": "r-42", "operator": "ci"}}
 
 
+def _foxglove_parsable(schema: dict[str, Any], where: str) -> None:
+    """The rules of Foxglove's parseJsonSchema (packages/mcap-support) for JSON channels."""
+    assert schema.get("type") == "object", f"{where}: root must be an object"
+    for name, field in schema["properties"].items():
+        kind = field.get("type")
+        path = f"{where}.{name}"
+        if kind in ("boolean", "number", "integer"):
+            continue
+        if kind == "string":
+            assert field.get("contentEncoding") in (None, "base64"), path
+        elif kind == "object":
+            _foxglove_parsable(field, path)
+        elif kind == "array":
+            item = field["items"]
+            assert item.get("type") in ("boolean", "string", "number", "integer", "object"), path
+            assert item.get("type") != "string" or "contentEncoding" not in item, path
+            if item["type"] == "object":
+                _foxglove_parsable(item, path)
+        else:
+            raise AssertionError(f"{path}: Foxglove cannot parse type {kind!r}")
+
+
+def test_schemas_are_foxglove_parsable(sample: Path) -> None:
+    with open(sample, "rb") as f:
+        summary = make_reader(f).get_summary()
+    assert summary is not None
+    names = set()
+    for schema in summary.schemas.values():
+        assert schema.encoding == "jsonschema"
+        _foxglove_parsable(json.loads(schema.data), schema.name)
+        names.add(schema.name)
+    assert names == {
+        "rig.CanFrame",
+        "rig.Event",
+        "rig.Signals.EngineData",
+        "rig.Signals.Brake",
+        "rig.Node.plant",
+        "rig.LoopStats",
+    }
+
+
 # ---------------------------------------------------------------------- our reader
 def test_read_info(sample: Path) -> None:
     info = read_info(sample)
@@ -206,7 +254,7 @@ def test_iter_messages_round_trip(sample: Path) -> None:
         assert obj["remote"] is bool(flags.get("is_remote"))
         assert obj["dlc"] == flags.get("dlc", len(data))
         assert obj["bus"] == flags.get("channel", "can0")
-        assert obj["message"] == flags.get("message")
+        assert obj["message"] == flags.get("message", "")
 
     everything = list(iter_messages(sample))
     assert len(everything) == sum(EXPECTED.values())
@@ -225,7 +273,7 @@ def test_iter_messages_round_trip(sample: Path) -> None:
     node = next(o for topic, _, o in everything if topic == "/nodes/plant")
     assert node == {"x": 0.0, "saturated": True, "state": "ok"}
     stats = next(o for topic, _, o in everything if topic == "/rig/stats")
-    assert stats == {"cycles": 300, "period_ns": {"max": 1_200_000, "mean": 1.0e6}}
+    assert stats == STATS
     events = [o for topic, _, o in everything if topic == "/rig/events"]
     assert events[0] == {
         "kind": "e2e",

@@ -19,6 +19,12 @@ A ``rig.CanFrame`` message looks like::
     {"bus":"can0","id":291,"extended":false,"fd":false,"error":false,"remote":false,
      "brs":false,"esi":false,"dlc":8,"data":"3q2+7wECAwQ=","message":"EngineData"}
 
+The schemas stay inside what Foxglove's JSON-schema parser accepts (its
+``parseJsonSchema``): an ``object`` root with ``properties`` of a single ``type`` each -
+boolean, string (optionally ``contentEncoding: base64``), number, integer, object, or
+array of those - no type unions, no ``null`` type. A non-finite float is written as
+``null`` in a ``number`` field (JSON has no NaN; Foxglove shows a gap).
+
 ``data`` is base64 (``"contentEncoding": "base64"`` in the schema, so Foxglove shows
 bytes); ``dlc`` is the data length in bytes (python-can convention, also for CAN FD),
 except for remote frames where it is the requested length; ``id`` of an error frame is
@@ -70,10 +76,7 @@ FRAME_SCHEMA: dict[str, Any] = {
             "contentEncoding": "base64",
             "description": "payload bytes",
         },
-        "message": {
-            "type": ["string", "null"],
-            "description": "DBC message name, null when unknown",
-        },
+        "message": {"type": "string", "description": "DBC message name, empty when unknown"},
     },
     "required": [
         "bus",
@@ -104,8 +107,12 @@ EVENT_SCHEMA: dict[str, Any] = {
 }
 
 
-def json_type_of(value: Any) -> dict[str, Any]:
-    """A JSON schema fragment describing ``value`` (recursing into mappings/lists)."""
+def json_type_of(value: Any) -> dict[str, Any] | None:
+    """A JSON schema fragment for ``value`` that Foxglove can parse, or None if none fits.
+
+    Mappings recurse (their unsupported members are left out); None, nested arrays and
+    unknown types give None.
+    """
     if isinstance(value, bool):
         return {"type": "boolean"}
     if isinstance(value, int):
@@ -115,29 +122,33 @@ def json_type_of(value: Any) -> dict[str, Any]:
     if isinstance(value, str):
         return {"type": "string"}
     if isinstance(value, Mapping):
-        return {
-            "type": "object",
-            "properties": {str(k): json_type_of(v) for k, v in value.items()},
-            "additionalProperties": True,
-        }
+        props: dict[str, Any] = {}
+        for k, v in value.items():
+            sub = json_type_of(v)
+            if sub is not None:
+                props[str(k)] = sub
+        return {"type": "object", "properties": props, "additionalProperties": True}
     if isinstance(value, list | tuple):
-        items = json_type_of(value[0]) if value else {}
+        items = json_type_of(value[0]) if value else {"type": "number"}
+        if items is None or items["type"] == "array":
+            return None
         return {"type": "array", "items": items}
-    if value is None:
-        return {"type": "null"}
-    if hasattr(value, "item"):  # numpy scalar
-        return json_type_of(value.item())
-    return {}
+    item = getattr(value, "item", None)  # numpy scalar
+    if callable(item):
+        return json_type_of(item())
+    return None
 
 
 def signals_schema(message: str, values: Mapping[str, Any]) -> dict[str, Any]:
     """Schema of ``/signals/<message>``: one number (or string, for choices) per signal."""
     props: dict[str, Any] = {}
     for name, value in values.items():
-        if isinstance(value, str):
+        if isinstance(value, str) or (
+            hasattr(value, "name") and hasattr(value, "value")  # cantools NamedSignalValue
+        ):
             props[name] = {"type": "string"}
         else:
-            props[name] = {"type": ["number", "null"]}
+            props[name] = {"type": "number"}
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": SCHEMA_SIGNALS_PREFIX + message,
@@ -157,7 +168,7 @@ def node_schema(node: str, values: Mapping[str, Any]) -> dict[str, Any]:
         elif isinstance(value, str):
             props[name] = {"type": "string"}
         else:
-            props[name] = {"type": ["number", "null"]}
+            props[name] = {"type": "number"}
     return {
         "$schema": "https://json-schema.org/draft/2020-12/schema",
         "title": SCHEMA_NODE_PREFIX + node,
@@ -170,7 +181,7 @@ def node_schema(node: str, values: Mapping[str, Any]) -> dict[str, Any]:
 
 def stats_schema(stats: Mapping[str, Any]) -> dict[str, Any]:
     """Schema of ``/rig/stats``, derived from the first sample's shape."""
-    schema = json_type_of(stats)
+    schema = json_type_of(stats) or {"type": "object", "properties": {}}
     schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
     schema["title"] = SCHEMA_STATS
     schema["description"] = "Real-time loop statistics."

@@ -578,7 +578,7 @@ class RunLogWriter:
         """Log one CAN frame on ``/can/rx`` or ``/can/tx`` (``direction`` "rx"/"tx").
 
         ``dlc`` is only needed for remote frames (requested length); otherwise it is
-        ``len(data)``. ``message`` is the DBC message name when known.
+        ``len(data)``. ``message`` is the DBC message name when known (stored as "" otherwise).
         """
         if self._closed:
             raise self._closed_error("frame")
@@ -634,7 +634,7 @@ class RunLogWriter:
         try:
             bus = self._json_str.get(channel) or self._json_string(channel)
             name = (
-                b"null"
+                b'""'
                 if message is None
                 else (self._json_str.get(message) or self._json_string(message))
             )
