@@ -33,6 +33,10 @@ def _cmd_run(args: argparse.Namespace) -> int:
         if not args.quiet:
             print(f"rig: {cfg.name}: roles {', '.join(rig.role_names)} on {args.bus or cfg.bus}, "
                   f"{clock_kind} clock, period {cfg.period_ns // 1000} us", flush=True)
+            for role, d in rig.describe().items():
+                print(f"  role {role}: nodes {', '.join(d['nodes']) or '-'}; sends {', '.join(d['sends']) or '-'}; "
+                      f"rest bus {', '.join(d['rest_bus']) or '-'}; expects {', '.join(d['expects_local'] + d['expects_outside']) or '-'}"
+                      + (f" (from outside: {', '.join(d['expects_outside'])})" if d["expects_outside"] else ""), flush=True)
         result = rig.run(duration_ns)
     if not args.quiet:
         print(result.stats.format())

@@ -51,6 +51,8 @@ from rig.model import Model
 from rig.registry import resolve_model
 
 _E2E_GOOD = (E2EStatus.OK, E2EStatus.INITIAL)
+#: ``Message.$e2e`` as nodes read it: the status's position in :class:`rig.e2e.E2EStatus`.
+E2E_CODE: dict[E2EStatus, float] = {s: float(i) for i, s in enumerate(E2EStatus)}
 
 
 def percentiles_us(values: Iterable[int]) -> dict[str, float]:
@@ -216,7 +218,7 @@ class Rig:
         roles: list[str] | None = None,
         clock: Clock | None = None,
         bus: str | Mapping[str, Any] | None = None,
-        log_path: str | Path | None | bool = True,
+        log_path: str | Path | bool | None = True,
     ) -> None:
         self.config = config
         self._closed = False
@@ -347,7 +349,7 @@ class Rig:
                         timeout = int(cfg.rx_timeout_factor * (msg.cycle_time_ms or 0) * 1_000_000)
                     spec_ = e2e_spec(msg, self._db_messages[msg.name])
                     values = self._default_values(msg)
-                    values.update({"$valid": 0.0, "$timeout": 0.0, "$e2e": float(E2EStatus.INITIAL.value if isinstance(E2EStatus.INITIAL.value, int) else 0)})
+                    values.update({"$valid": 0.0, "$timeout": 0.0, "$e2e": E2E_CODE[E2EStatus.INITIAL]})
                     rx = _Rx(msg, E2EReceiver(msg, spec_) if spec_ else None, timeout, values)
                     rx.local = msg.name in local_tx
                     role.rx[key] = rx
@@ -390,7 +392,7 @@ class Rig:
                 role.bus.set_filters(filters_for(role.rx.keys()))
         self._tx_owner = tx_owner
 
-    def _open_log(self, log_path: str | Path | None | bool) -> None:
+    def _open_log(self, log_path: str | Path | bool | None) -> None:
         cfg = self.config
         if log_path is False or log_path is None:
             return
@@ -421,12 +423,29 @@ class Rig:
             "python_can_version": can.__version__,
             "cantools_version": cantools.__version__,
         })
+        for rname, d in self.describe().items():
+            log.add_metadata(f"role/{rname}", {k: ",".join(v) for k, v in d.items()})
         for role in self._roles:
             for node in role.nodes:
                 rows = node.model.params.table()
                 log.add_metadata(f"params/{node.name}", {k: f"{v} [{u}] ({s})" for k, v, u, s in rows})
 
     # ------------------------------------------------------------------ access
+    def describe(self) -> dict[str, dict[str, list[str]]]:
+        """Per role run here: its nodes, the messages it sends (node outputs, rest bus) and the
+        messages it expects from the bus (from another role here or from outside)."""
+        out: dict[str, dict[str, list[str]]] = {}
+        for role in self._roles:
+            rest = set(self.config.roles[role.name].rest_bus)
+            out[role.name] = {
+                "nodes": [n.name for n in role.nodes],
+                "sends": sorted(t.msg.name for t in role.tx if t.msg.name not in rest),
+                "rest_bus": sorted(rest),
+                "expects_local": sorted(r.msg.name for r in role.rx.values() if r.local),
+                "expects_outside": sorted(r.msg.name for r in role.rx.values() if not r.local),
+            }
+        return out
+
     @property
     def nodes(self) -> dict[str, Model]:
         return {n.name: n.model for r in self._roles for n in r.nodes}
@@ -462,7 +481,7 @@ class Rig:
 
         roles = self._roles
         clamp = cfg.out_of_range == "clamp"
-        nodes_all = [(role, n) for role in roles for n in role.nodes]
+        nodes_all = [n for role in roles for n in role.nodes]
         lat_append = stats.lateness_ns.append
         exec_append = stats.exec_ns.append
         stats_every = max(1, cfg.log.stats_every_ns // period)
@@ -497,7 +516,7 @@ class Rig:
 
                 # 2. nodes
                 t_s = t_rel / 1e9
-                for role, node in nodes_all:
+                for node in nodes_all:
                     if k % node.every:
                         continue
                     model = node.model
@@ -599,7 +618,7 @@ class Rig:
         if rx.e2e is not None:
             status = rx.e2e.check(data)
             e2e_counts[status.name] += 1
-            rx.values["$e2e"] = float(list(E2EStatus).index(status))
+            rx.values["$e2e"] = E2E_CODE[status]
             if status not in _E2E_GOOD:
                 if rx.values["$valid"] and log is not None:
                     log.event(log_ns, "e2e", f'{role.name}: message "{rx.msg.name}" E2E {status.name}',

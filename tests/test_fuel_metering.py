@@ -31,7 +31,7 @@ def printed_step(t: np.ndarray) -> np.ndarray:
 def run_plant(model: FuelMeteringSystem, u: float, t_end: float, dt: float = 1e-3) -> np.ndarray:
     out = []
     model.inputs["command_v"] = u
-    for k in range(int(round(t_end / dt))):
+    for k in range(round(t_end / dt)):
         model.step(k * dt, dt)
         out.append(model.outputs["flow_v"])
     return np.array(out)
@@ -100,7 +100,7 @@ def closed_loop(pla: float, t_end: float, flow_valid: float = 1.0) -> tuple[Fuel
     plant, ctl = FuelMeteringSystem(), FuelFlowController()
     ctl.inputs.update(run_request=1.0, pla_deg=pla, flow_valid=flow_valid)
     dt_c, dt_p = 0.01, 0.001
-    for k in range(int(round(t_end / dt_c))):
+    for k in range(round(t_end / dt_c)):
         ctl.inputs["flow_pph"] = plant.outputs["flow_pph"]
         ctl.step(k * dt_c, dt_c)
         plant.inputs["command_v"] = ctl.outputs["command_v"]

@@ -1,0 +1,52 @@
+"""The EMFS fuel loop as two processes (plant role, ECU role) exchanging CAN frames.
+
+Across processes on this machine the bus is python-can's udp_multicast inside a private network
+namespace (never in the host's). Wall clock, so margins are loose; the exact closed-loop figures
+are held in virtual time by test_loop.py.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+from rig.log.reader import iter_messages, read_info
+from rig.netns import DEFAULT_GROUP, run_in_netns
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.netns
+
+
+def last_node_values(path: Path, node: str) -> dict[str, float]:
+    last: dict[str, float] = {}
+    for _, _, msg in iter_messages(path, [f"/nodes/{node}"]):
+        last = msg
+    return last
+
+
+def test_plant_and_ecu_processes_close_the_loop(tmp_path: Path) -> None:
+    cfg = str(ROOT / "configs" / "emfs_fuel.yaml")
+    bus = f"udp_multicast:{DEFAULT_GROUP}"
+    common = ["--clock", "wall", "--bus", bus, "--duration", "6"]
+    plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
+    procs = run_in_netns(
+        [
+            [sys.executable, "-m", "rig", "run", cfg, "--role", "plant", *common, "--log", str(plant_log)],
+            [sys.executable, "-m", "rig", "run", cfg, "--role", "ecu", *common, "--log", str(ecu_log)],
+        ],
+        timeout=90,
+        cwd=str(ROOT),
+    )
+    for p in procs:
+        assert p.returncode == 0, p.stderr[-2000:]
+    fms = last_node_values(plant_log, "fms")
+    decu = last_node_values(ecu_log, "decu")
+    # PLA 10 deg -> 180 PPH ground idle; the processes start a few ms apart, so allow 2 PPH
+    assert decu["demand_pph"] == pytest.approx(180.0)
+    assert fms["flow_pph"] == pytest.approx(180.0, abs=2.0)
+    assert decu["fault"] == 0
+    for log in (plant_log, ecu_log):
+        counts = {c.topic: c.count for c in read_info(log).channels}
+        assert counts["/can/rx"] > 500 and counts["/can/tx"] > 500
