@@ -50,6 +50,7 @@ from rig.log.writer import RunLogWriter
 from rig.model import Model
 from rig.registry import resolve_model
 
+LOG_CHUNK_SIZE = 128 * 1024
 _E2E_GOOD = (E2EStatus.OK, E2EStatus.INITIAL)
 #: ``Message.$e2e`` as nodes read it: the status's position in :class:`rig.e2e.E2EStatus`.
 E2E_CODE: dict[E2EStatus, float] = {s: float(i) for i, s in enumerate(E2EStatus)}
@@ -404,7 +405,9 @@ class Rig:
         path = Path(log_path)
         path.parent.mkdir(parents=True, exist_ok=True)
         self.log_path = path
-        log = RunLogWriter(path, compression=cfg.log.compression)
+        # 128 KiB chunks: closing one (compress + write) costs ~0.3 ms in the loop thread, against
+        # ~1.3 ms for 512 KiB, for a file only 2 % larger (bench/bench_log.py).
+        log = RunLogWriter(path, compression=cfg.log.compression, chunk_size=LOG_CHUNK_SIZE)
         self._log = log
         for dbc_path, _, _ in self.databases:
             log.add_attachment(f"dbc/{dbc_path.name}", dbc_path.read_bytes(), media_type="application/x-dbc")
