@@ -68,6 +68,7 @@ import math
 import operator
 import struct
 import sys
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol, cast, overload
@@ -1253,6 +1254,7 @@ class CompiledMessage:
         }
         self._gen = _Generator(message, sigs, root, self._ns)
         self._variants: dict[tuple[str, bool, bool], Callable[..., Any]] = {}
+        self._lock = threading.Lock()  # generation shares the namespace and its counters
         self.encode = cast("_EncodeFn", self._ns[self._gen.encoder(True, True, entry=True)])
         self.decode = cast("_DecodeFn", self._ns[self._gen.decoder(True, False, entry=True)])
 
@@ -1283,8 +1285,11 @@ class CompiledMessage:
         key = ("e", bool(scaling), bool(strict))
         fn = self._variants.get(key)
         if fn is None:
-            fn = self._ns[self._gen.encoder(key[1], key[2], entry=False)]
-            self._variants[key] = fn
+            with self._lock:
+                fn = self._variants.get(key)
+                if fn is None:
+                    fn = self._ns[self._gen.encoder(key[1], key[2], entry=False)]
+                    self._variants[key] = fn
         result: bytes = fn(values)
         return result
 
@@ -1294,8 +1299,11 @@ class CompiledMessage:
         key = ("d", bool(scaling), bool(decode_choices))
         fn = self._variants.get(key)
         if fn is None:
-            fn = self._ns[self._gen.decoder(key[1], key[2], entry=False)]
-            self._variants[key] = fn
+            with self._lock:
+                fn = self._variants.get(key)
+                if fn is None:
+                    fn = self._ns[self._gen.decoder(key[1], key[2], entry=False)]
+                    self._variants[key] = fn
         result: dict[str, DecodedValue] = fn(data, allow_truncated)
         return result
 
