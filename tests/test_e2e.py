@@ -1,0 +1,272 @@
+"""rig.e2e: CRC8 SAE J1850, E2E profile 1 protect/check and every receiver status."""
+
+from __future__ import annotations
+
+import random
+from pathlib import Path
+
+import cantools
+import pytest
+from cantools.database.can import Database, Message, Signal
+
+from rig.codec import CompiledMessage, compile_database, compile_message
+from rig.e2e import (
+    CRC8_TABLE,
+    E2EReceiver,
+    E2ESpec,
+    E2EStatus,
+    E2ETransmitter,
+    crc8_j1850,
+    e2e_spec,
+)
+from rig.errors import DbcError
+
+REPO = Path(__file__).resolve().parents[1]
+
+DBC = """VERSION ""
+
+NS_ :
+
+BS_:
+
+BU_: A B
+
+BO_ 256 Cmd: 8 A
+ SG_ Cmd_CRC : 0|8@1+ (1,0) [0|255] "" B
+ SG_ Cmd_Counter : 8|4@1+ (1,0) [0|15] "" B
+ SG_ Mode : 12|4@1+ (1,0) [0|3] "" B
+ SG_ Torque : 16|16@1- (0.1,0) [-400|400] "Nm" B
+ SG_ Speed : 32|16@1+ (0.25,0) [0|8000] "rpm" B
+
+BO_ 257 NoId: 4 A
+ SG_ NoId_CRC : 0|8@1+ (1,0) [0|255] "" B
+ SG_ NoId_Counter : 8|4@1+ (1,0) [0|15] "" B
+ SG_ Value : 16|16@1+ (1,0) [0|65535] "" B
+
+BO_ 258 Plain: 2 A
+ SG_ Value : 0|16@1+ (1,0) [0|65535] "" B
+
+BO_ 259 HalfE2E: 2 A
+ SG_ HalfE2E_CRC : 0|8@1+ (1,0) [0|255] "" B
+
+BA_DEF_ BO_ "E2E_DataID" INT 0 65535;
+BA_DEF_DEF_ "E2E_DataID" 0;
+BA_ "E2E_DataID" BO_ 256 4660;
+"""
+
+
+@pytest.fixture(scope="module")
+def db() -> Database:
+    database = cantools.database.load_string(DBC, database_format="dbc")
+    assert isinstance(database, Database)
+    return database
+
+
+@pytest.fixture(scope="module")
+def cmd(db: Database) -> CompiledMessage:
+    return compile_database(db, name="e2e.dbc").get_message_by_name("Cmd")
+
+
+VALUES = {"Mode": 2, "Torque": -12.5, "Speed": 1000.0}
+
+
+def reference_crc(data_id: int, payload: bytes, crc_byte: int = 0) -> int:
+    """CRC8 J1850 bit by bit over Data ID low, high, payload without the CRC byte."""
+    crc = 0xFF
+    for byte in (
+        bytes((data_id & 0xFF, data_id >> 8)) + payload[:crc_byte] + payload[crc_byte + 1 :]
+    ):
+        crc ^= byte
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def test_crc_check_value() -> None:
+    assert crc8_j1850(b"123456789") == 0x4B
+    assert crc8_j1850(bytearray(b"123456789")) == 0x4B
+    assert crc8_j1850(memoryview(b"123456789")) == 0x4B
+    assert crc8_j1850(b"") == 0x00
+    assert crc8_j1850(b"\x00\x00\x00\x00") == 0x59  # CRC-8/SAE-J1850 catalogue vector
+    assert crc8_j1850(b"123456789", start=0x00, xor_out=0x00) == 0x37  # CRC-8/GSM-A parameters
+    assert len(CRC8_TABLE) == 256 and CRC8_TABLE[1] == 0x1D
+
+
+def test_crc_table_matches_bitwise() -> None:
+    rnd = random.Random(1850)
+    for _ in range(2000):
+        data = rnd.randbytes(rnd.randint(0, 70))
+        data_id = rnd.randrange(0x10000)
+        spec = E2ESpec("M", data_id, "M_CRC", "M_Counter", crc_byte=0)
+        expected = reference_crc(data_id, data)
+        assert spec.crc(data) == expected
+        if data:
+            assert spec.crc_function(len(data))(data) == expected
+
+
+def test_spec_from_dbc(db: Database, cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd, db.get_message_by_name("Cmd"))
+    assert spec == E2ESpec("Cmd", 4660, "Cmd_CRC", "Cmd_Counter", 0)
+    assert e2e_spec(cmd) == spec  # Data ID from the message the codec was compiled from
+    cdb = compile_database(db)
+    no_id = e2e_spec(cdb.get_message_by_name("NoId"))
+    assert no_id is not None and no_id.data_id == 257  # frame_id & 0xFFFF
+    assert e2e_spec(cdb.get_message_by_name("Plain")) is None
+    with pytest.raises(DbcError, match='"HalfE2E_Counter"'):
+        e2e_spec(cdb.get_message_by_name("HalfE2E"))
+
+
+def test_bad_e2e_signals() -> None:
+    crc = Signal("Bad_CRC", 4, 8)
+    counter = Signal("Bad_Counter", 12, 4)
+    msg = compile_message(Message(300, "Bad", 4, [crc, counter]))
+    with pytest.raises(DbcError) as not_aligned:
+        e2e_spec(msg)
+    assert "\n" not in str(not_aligned.value) and '"Bad_CRC"' in str(not_aligned.value)
+    msg2 = compile_message(
+        Message(301, "Bad2", 4, [Signal("Bad2_CRC", 0, 8), Signal("Bad2_Counter", 8, 3)])
+    )
+    with pytest.raises(DbcError, match='"Bad2_Counter"'):
+        e2e_spec(msg2)
+
+
+def test_protect_check_round_trip(cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd)
+    assert spec is not None
+    tx = E2ETransmitter(cmd, spec)
+    rx = E2EReceiver(cmd, spec)
+    statuses = []
+    for i in range(40):
+        frame = tx.encode(VALUES)
+        assert len(frame) == 8
+        assert frame[0] == reference_crc(spec.data_id, frame)
+        decoded = cmd.decode(frame)
+        assert decoded["Cmd_Counter"] == i % 15
+        assert decoded["Mode"] == 2 and decoded["Torque"] == -12.5 and decoded["Speed"] == 1000.0
+        assert decoded["Cmd_CRC"] == frame[0]
+        statuses.append(rx.check(frame))
+    assert statuses[0] is E2EStatus.INITIAL
+    assert all(s is E2EStatus.OK for s in statuses[1:])
+    assert rx.counts[E2EStatus.OK] == 39 and rx.counts[E2EStatus.INITIAL] == 1
+    assert rx.last_status is E2EStatus.OK
+
+
+def test_counter_cycles_0_to_14(cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd)
+    assert spec is not None
+    tx = E2ETransmitter(cmd, spec)
+    counters = [cmd.decode(tx.encode(VALUES))["Cmd_Counter"] for _ in range(31)]
+    assert counters == [*range(15), *range(15), 0]
+    assert 15 not in counters
+    assert tx.counter == 1
+    # the transmitter owns counter and CRC, even when the values carry them
+    frame = tx.encode({**VALUES, "Cmd_Counter": 9, "Cmd_CRC": 3})
+    assert cmd.decode(frame)["Cmd_Counter"] == 1
+
+
+def _frame(cmd: CompiledMessage, spec: E2ESpec, counter: int) -> bytes:
+    tx = E2ETransmitter(cmd, spec)
+    tx.counter = counter
+    return tx.encode(VALUES)
+
+
+def test_statuses(cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd)
+    assert spec is not None
+    rx = E2EReceiver(cmd, spec)
+    assert rx.check(None) is E2EStatus.NO_NEW_DATA
+    assert rx.check(_frame(cmd, spec, 13)) is E2EStatus.INITIAL
+    assert rx.check(_frame(cmd, spec, 13)) is E2EStatus.REPEATED
+    assert rx.check(_frame(cmd, spec, 14)) is E2EStatus.OK
+    assert rx.check(_frame(cmd, spec, 0)) is E2EStatus.OK  # wrap-around 14 -> 0
+    assert rx.check(_frame(cmd, spec, 0)) is E2EStatus.REPEATED
+    assert rx.check(_frame(cmd, spec, 2)) is E2EStatus.WRONG_SEQUENCE  # frame 1 lost
+    assert rx.check(_frame(cmd, spec, 3)) is E2EStatus.OK  # resynchronised on 2
+    assert rx.check(_frame(cmd, spec, 3)[:7]) is E2EStatus.CRC_ERROR  # short frame
+    assert rx.last_status is E2EStatus.CRC_ERROR
+    assert rx.counts == {
+        E2EStatus.OK: 3,
+        E2EStatus.REPEATED: 2,
+        E2EStatus.WRONG_SEQUENCE: 1,
+        E2EStatus.CRC_ERROR: 1,
+        E2EStatus.NO_NEW_DATA: 1,
+        E2EStatus.INITIAL: 1,
+    }
+
+
+def test_wrong_sequence_across_wrap(cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd)
+    assert spec is not None
+    rx = E2EReceiver(cmd, spec)
+    assert rx.check(_frame(cmd, spec, 13)) is E2EStatus.INITIAL
+    assert rx.check(_frame(cmd, spec, 1)) is E2EStatus.WRONG_SEQUENCE  # 13 -> 1: delta 3
+    rx2 = E2EReceiver(cmd, spec, max_delta_counter=3)
+    assert rx2.check(_frame(cmd, spec, 13)) is E2EStatus.INITIAL
+    assert rx2.check(_frame(cmd, spec, 1)) is E2EStatus.OK  # delta 3 allowed
+    assert rx2.check(_frame(cmd, spec, 5)) is E2EStatus.WRONG_SEQUENCE  # delta 4
+    assert rx2.check(_frame(cmd, spec, 4)) is E2EStatus.WRONG_SEQUENCE  # backwards: delta 14
+    with pytest.raises(DbcError):
+        E2EReceiver(cmd, spec, max_delta_counter=0)
+
+
+def test_invalid_counter_15(cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd)
+    assert spec is not None
+    raw = cmd.encode({**VALUES, "Cmd_Counter": 15, "Cmd_CRC": 0})
+    frame = bytes((reference_crc(spec.data_id, raw),)) + raw[1:]
+    rx = E2EReceiver(cmd, spec)
+    assert rx.check(frame) is E2EStatus.WRONG_SEQUENCE
+    assert rx.last_counter is None
+
+
+def test_crc_error_on_every_flipped_bit(cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd)
+    assert spec is not None
+    frame = _frame(cmd, spec, 5)
+    for bit in range(64):
+        rx = E2EReceiver(cmd, spec)
+        assert rx.check(frame) is E2EStatus.INITIAL
+        corrupted = bytearray(frame)
+        corrupted[bit // 8] ^= 1 << (bit % 8)
+        assert rx.check(corrupted) is E2EStatus.CRC_ERROR, bit
+        assert rx.last_counter == 5  # state untouched
+        assert rx.check(_frame(cmd, spec, 6)) is E2EStatus.OK
+
+
+def test_data_id_is_covered(db: Database, cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd)
+    assert spec is not None
+    other = E2ESpec("Cmd", spec.data_id ^ 0x0100, "Cmd_CRC", "Cmd_Counter", 0)
+    frame = E2ETransmitter(cmd, spec).encode(VALUES)
+    assert E2EReceiver(cmd, other).check(frame) is E2EStatus.CRC_ERROR
+    assert E2EReceiver(cmd, spec).check(memoryview(frame)) is E2EStatus.INITIAL
+
+
+def test_zero_start_variant(cmd: CompiledMessage) -> None:
+    spec = e2e_spec(cmd)
+    assert spec is not None
+    zero = E2ESpec("Cmd", spec.data_id, "Cmd_CRC", "Cmd_Counter", 0, crc_start=0, crc_xor_out=0)
+    frame = E2ETransmitter(cmd, zero).encode(VALUES)
+    head = bytes((spec.data_id & 0xFF, spec.data_id >> 8))
+    assert frame[0] == crc8_j1850(head + frame[1:], 0, 0)
+    assert E2EReceiver(cmd, zero).check(frame) is E2EStatus.INITIAL
+
+
+@pytest.mark.parametrize("path", sorted((REPO / "dbc").glob("*.dbc")), ids=lambda p: p.name)
+def test_repo_dbcs_round_trip(path: Path) -> None:
+    db = cantools.database.load_file(str(path))
+    assert isinstance(db, Database)
+    for cm in compile_database(db, name=path.name).messages:
+        spec = e2e_spec(cm)
+        if spec is None:
+            continue
+        values = cm.decode(bytes(cm.length))
+        values = {
+            k: v for k, v in values.items() if k not in (spec.crc_signal, spec.counter_signal)
+        }
+        tx = E2ETransmitter(cm, spec)
+        rx = E2EReceiver(cm, spec)
+        first = rx.check(tx.encode(values))
+        assert first is E2EStatus.INITIAL
+        for _ in range(20):
+            assert rx.check(tx.encode(values)) is E2EStatus.OK
