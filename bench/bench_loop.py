@@ -16,7 +16,7 @@ ROOT = Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:
     sys.path.insert(0, str(ROOT))
 
-from rig.clock import WallClock, WaitMode  # noqa: E402
+from rig.clock import WaitMode, WallClock  # noqa: E402
 from rig.config import load_config  # noqa: E402
 from rig.loop import Rig, RunStats, percentiles_us  # noqa: E402
 

@@ -192,7 +192,7 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
 
     period_ns = int(_number(doc, "period_us", f"{w}: ", 1000, minimum=1, integer=True)) * 1000
     dur = doc.get("duration_s")
-    duration_ns = None if dur is None else int(round(_number(doc, "duration_s", f"{w}: ", 0, minimum=0) * 1e9))
+    duration_ns = None if dur is None else round(_number(doc, "duration_s", f"{w}: ", 0, minimum=0) * 1e9)
     factor = _number(doc, "rx_timeout_factor", f"{w}: ", 3.0, minimum=1.0)
     rxt = doc.get("rx_timeouts_ms", {}) or {}
     _expect(isinstance(rxt, Mapping), f"{w}: rx_timeouts_ms", "must map message names to milliseconds.")
