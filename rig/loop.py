@@ -564,8 +564,8 @@ class Rig:
                 if log is not None and (k + 1) % stats_every == 0:
                     log.stats(log_ns, self._window_stats(stats, stats_every))
                 if thread_errors:
-                    name, exc = thread_errors[0]
-                    raise RunError(f"{cfg.path}: thread {name} failed: {type(exc).__name__}: {exc}") from exc
+                    name, err = thread_errors[0]
+                    raise RunError(f"{cfg.path}: thread {name} failed: {type(err).__name__}: {err}") from err
                 if stop:
                     stats.stopped_by = stop[0]
                     break

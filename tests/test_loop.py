@@ -70,7 +70,7 @@ def test_log_matches_run_statistics(demo: tuple[Any, Path]) -> None:
     with open(result.log_path, "rb") as f:
         summary = make_reader(f).get_summary()
     assert summary is not None
-    by_topic = {ch.topic: summary.statistics.channel_message_counts[cid] for cid, ch in summary.channels.items()}
+    by_topic = {ch.topic: summary.statistics.channel_message_counts.get(cid, 0) for cid, ch in summary.channels.items()}
     assert by_topic["/can/tx"] == result.stats.frames_out
     att = read_attachments(result.log_path)
     assert "dbc/agt1500_emfs.dbc" in att and "config/emfs_fuel.yaml" in att
@@ -104,10 +104,11 @@ def test_plant_alone_times_out_on_missing_ecu(tmp_path: Path) -> None:
 
 def test_ecu_alone_reports_lost_flow_feedback(tmp_path: Path) -> None:
     doc = emfs_doc()
-    # the DECU is asked to run by rest-bus frames of a bench without a plant
-    doc["roles"]["bench"] = {"rest_bus": {"RIG_Operator": {"PowerLeverAngle": 40.0, "EngineRunRequest": 1}}}
+    # the operator asks the DECU to run, on a bench without a plant
+    doc["roles"]["plant"]["nodes"] = ["fms"]
+    doc["roles"]["bench"] = {"nodes": ["operator"]}
     cfg = config_from(doc, tmp_path, "ecu_alone")
-    result = run(cfg, tmp_path, roles=["ecu", "bench"], duration_s=1.0)
+    result = run(cfg, tmp_path, roles=["ecu", "bench"], duration_s=2.0)
     assert result.nodes["decu"].outputs["fault"] == 5  # FuelFlowFeedbackLost
 
 
