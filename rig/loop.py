@@ -83,6 +83,7 @@ class RunStats:
     frames_in: int = 0
     frames_out: int = 0
     frames_unknown: int = 0
+    frames_ignored: int = 0
     error_frames: int = 0
     decode_errors: int = 0
     e2e: dict[str, int] = field(default_factory=dict)
@@ -107,9 +108,10 @@ class RunStats:
             "frames_in": self.frames_in,
             "frames_out": self.frames_out,
             "frames_unknown": self.frames_unknown,
+            "frames_ignored": self.frames_ignored,
             "error_frames": self.error_frames,
             "decode_errors": self.decode_errors,
-            "e2e_errors": {k: v for k, v in self.e2e.items() if k not in ("OK", "INITIAL")},
+            "e2e_errors": {k: v for k, v in self.e2e.items() if v and k not in ("OK", "INITIAL")},
             "timeouts": self.timeouts,
             "stopped_by": self.stopped_by,
         }
@@ -124,7 +126,8 @@ class RunStats:
             f"   >500us per 10k: {s['late_over_500us_per_10k']:.1f}",
             f"exec us      p50 {ex['p50']:8.1f}  p99 {ex['p99']:8.1f}  p99.9 {ex['p99.9']:8.1f}  max {ex['max']:8.1f}"
             f"   overruns: {s['overruns']}",
-            f"frames in {s['frames_in']}  out {s['frames_out']}  unknown {s['frames_unknown']}  error frames "
+            f"frames in {s['frames_in']} (not used here {s['frames_ignored']}, not in the DBC {s['frames_unknown']})"
+            f"  out {s['frames_out']}  error frames "
             f"{s['error_frames']}  decode errors {s['decode_errors']}  E2E errors {s['e2e_errors'] or 0}  "
             f"timeouts {s['timeouts']}",
         ]
@@ -487,6 +490,8 @@ class Rig:
         nodes_all = [n for role in roles for n in role.nodes]
         lat_append = stats.lateness_ns.append
         exec_append = stats.exec_ns.append
+        perf = time.perf_counter_ns
+        known_ids = {(m.frame_id, m.is_extended_frame) for m in self.messages.values()}
         stats_every = max(1, cfg.log.stats_every_ns // period)
         wall_start = time.perf_counter_ns()
         t0 = clock.now_ns()
@@ -496,6 +501,7 @@ class Rig:
             while max_cycles is None or k < max_cycles:
                 deadline = t0 + k * period
                 woke = clock.sleep_until(deadline)
+                work_start = perf()  # execution time is always real CPU-bound time, whatever the clock
                 late = woke - deadline
                 lat_append(late)
                 if late > 500_000:
@@ -506,7 +512,7 @@ class Rig:
                 # 1. RX
                 for role in roles:
                     for frame in role.bus.drain():
-                        self._receive(role, frame, t_rel, log_ns, stats, e2e_counts)
+                        self._receive(role, frame, log_ns, t_rel, stats, e2e_counts, known_ids)
                     for rx in role.rx.values():
                         if rx.timeout_ns and not rx.timed_out and t_rel - rx.last_ns > rx.timeout_ns:
                             rx.timed_out = True
@@ -557,9 +563,8 @@ class Rig:
                         self._transmit(role, tx, t_rel, log_ns, stats)
 
                 stats.cycles = k + 1
-                done = clock.now_ns()
-                exec_append(done - woke)
-                if done > deadline + period:
+                exec_append(perf() - work_start)
+                if clock.now_ns() > deadline + period:
                     stats.overruns += 1
                 if log is not None and (k + 1) % stats_every == 0:
                     log.stats(log_ns, self._window_stats(stats, stats_every))
@@ -597,8 +602,8 @@ class Rig:
             "timeouts": stats.timeouts,
         }
 
-    def _receive(self, role: _Role, frame: can.Message, t_rel: int, log_ns: int, stats: RunStats,
-                 e2e_counts: dict[str, int]) -> None:
+    def _receive(self, role: _Role, frame: can.Message, log_ns: int, t_rel: int, stats: RunStats,
+                 e2e_counts: dict[str, int], known_ids: set[tuple[int, bool]]) -> None:
         key = (frame.arbitration_id, frame.is_extended_id)
         if key in role.own_ids and not frame.is_error_frame:
             return  # our own frame echoed by the interface (udp_multicast delivers to itself)
@@ -616,7 +621,10 @@ class Rig:
             return
         rx = role.rx.get(key)
         if rx is None:
-            stats.frames_unknown += 1
+            if key in known_ids:
+                stats.frames_ignored += 1  # in the DBC, but no node of this role reads it
+            else:
+                stats.frames_unknown += 1
             return
         if rx.e2e is not None:
             status = rx.e2e.check(data)
