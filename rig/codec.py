@@ -151,9 +151,11 @@ _STRUCT_INT = {8: "B", 16: "H", 32: "I", 64: "Q"}
 _STRUCT_FLOAT = {16: "e", 32: "f", 64: "d"}
 _FLOAT_PACK = {n: struct.Struct("<" + c).pack for n, c in _STRUCT_FLOAT.items()}
 _FLOAT_UNPACK = {n: struct.Struct("<" + c).unpack for n, c in _STRUCT_FLOAT.items()}
-_CHOICE_TABLE_MAX_BITS = 8  # decode_choices via a lookup table up to this signal length
+_SMALL_TABLE_BITS = 8  # choices / signed values decoded through a table up to this length
+_SCALED_TABLE_BITS = 12  # scaled (float) values decoded through a table up to this length
 _EXACT_DIVISION_BITS = 52  # up to here round((v - o) / s) equals cantools' divmod path
 _MAX_LISTED = 8  # choices/names listed in an error message
+_WINDOW_BITS = 30  # CPython's int digit: operations below 2**30 are single-digit
 
 
 # --------------------------------------------------------------------------- plan
@@ -1015,10 +1017,23 @@ class _Generator:
         return f"{self.bind(base.raw_to_scaled, '_RS')}({raw}, False)"
 
     def _raw_expr(self, s: _Sig, fields: dict[int, str], signed: bool = True) -> str:
-        """Expression of the raw value of ``s`` (unsigned bits when ``signed`` is False)."""
-        if s.idx in fields:
-            return fields[s.idx]
-        if s.sub_byte is not None:
+        """Expression of the raw value of ``s`` (unsigned bits when ``signed`` is False).
+
+        ``fields`` maps a signal index to a struct field name, or to
+        ``"window:<var>:<base>:<end>"`` for a signal read from a window integer.
+        """
+        source = fields.get(s.idx)
+        if source is not None and not source.startswith("window:"):
+            return source
+        if source is not None:
+            _, var, base_text, end_text = source.split(":")
+            base, end = int(base_text), int(end_text)
+            expr = var
+            if s.pos > base:
+                expr = f"{expr} >> {s.pos - base}"
+            if s.pos + s.length < end:
+                expr = f"{expr} & {s.mask}"
+        elif s.sub_byte is not None:
             k, shift = s.sub_byte
             expr = f"b{k}"
             if shift:
@@ -1040,27 +1055,51 @@ class _Generator:
         return f"({expr})" if " " in expr else expr
 
     def _value_expr(self, s: _Sig, fields: dict[int, str], scaling: bool, choices: bool) -> str:
-        if not (choices and s.choices):
-            raw = self._raw_expr(s, fields)
-            return self._scaled_expr(s, raw) if scaling else raw
-        ch = cast("Mapping[Any, Any]", s.choices)
-        if not s.is_float and s.length <= _CHOICE_TABLE_MAX_BITS and s.idx not in fields:
+        use_choices = choices and bool(s.choices)
+        if self._table_worthy(s, fields, scaling, use_choices):
             table = []
             for bits in range(1 << s.length):
                 raw_value = bits - (1 << s.length) if s.signed and bits & s.half else bits
-                if scaling:
-                    table.append(s.conv.raw_to_scaled(raw_value, True))
-                else:
-                    c = ch.get(raw_value)
-                    table.append(raw_value if c is None else c)
+                table.append(self._decoded(s, raw_value, scaling, use_choices))
+            # an unsigned index; a signed 8-bit struct field indexes from the end, as wanted
             return f"{self.bind(tuple(table), '_TB')}[{self._raw_expr(s, fields, signed=False)}]"
+        if not use_choices:
+            raw = self._raw_expr(s, fields)
+            return self._scaled_expr(s, raw) if scaling else raw
         raw = self._raw_expr(s, fields)
         r = f"r{s.idx}"
-        chn = self.bind(ch, "_CH")
+        chn = self.bind(s.choices, "_CH")
         if scaling and s.is_float:
             return f"_float_choice({self.bind(s, '_SIG')}, {raw})"
         fallback = self._scaled_expr(s, r) if scaling else r
         return f"(c if (c := {chn}.get({r} := {raw})) is not None else {fallback})"
+
+    @staticmethod
+    def _decoded(s: _Sig, raw: int, scaling: bool, use_choices: bool) -> Any:
+        """What cantools' ``decode_data`` returns for one raw value."""
+        if scaling:
+            return s.conv.raw_to_scaled(raw, use_choices)
+        if use_choices and (c := cast("Any", s.choices).get(raw)) is not None:
+            return c
+        return raw
+
+    @staticmethod
+    def _table_worthy(s: _Sig, fields: dict[int, str], scaling: bool, use_choices: bool) -> bool:
+        """Decode through a precomputed tuple indexed by the raw bits?
+
+        Worth it (one subscript instead of sign extension, multiply and add,
+        and no float allocation) for choices and signed values up to 8 bits
+        and for scaled float results up to 12 bits (4096 entries).
+        """
+        if s.is_float:
+            return False
+        source = fields.get(s.idx)
+        if source is not None and not source.startswith("window:") and s.length > 8:
+            return False
+        if s.length <= _SMALL_TABLE_BITS and (use_choices or s.signed):
+            return True
+        float_result = scaling and s.kind in ("linear", "other")
+        return float_result and s.length <= _SCALED_TABLE_BITS
 
     def _decode_fields(
         self, node: _Node, out: list[str], ind: str, full: bool
@@ -1127,7 +1166,41 @@ class _Generator:
             out.append(f"{ind}x = _fb(data, 'little')")
         if any(not s.little for s in rest):
             out.append(f"{ind}xb = _fb(data, 'big')")
+        self._windows(rest, fields, out, ind)
         return fields, checked
+
+    def _windows(self, rest: list[_Sig], fields: dict[int, str], out: list[str], ind: str) -> None:
+        """Group neighbouring integer-read signals into <= 30-bit windows.
+
+        Shifting and masking a 64-bit ``int`` allocates multi-digit integers;
+        one shift per window and single-digit (< 2**30) operations inside it
+        are cheaper.
+        """
+        total = 8 * self.length
+        n = 0
+        for var, members in (
+            ("x", [s for s in rest if s.little]),
+            ("xb", [s for s in rest if not s.little]),
+        ):
+            groups: list[list[_Sig]] = []
+            for s in sorted(members, key=lambda s: s.pos):
+                if groups and s.pos + s.length - groups[-1][0].pos <= _WINDOW_BITS:
+                    groups[-1].append(s)
+                else:
+                    groups.append([s])
+            for group in groups:
+                if len(group) < 2:
+                    continue
+                base = group[0].pos
+                end = max(s.pos + s.length for s in group)
+                name = f"w{n}"
+                n += 1
+                expr = f"{var} >> {base}" if base else var
+                if end < total:
+                    expr = f"{expr} & {(1 << (end - base)) - 1}"
+                out.append(f"{ind}{name} = {expr}")
+                for s in group:
+                    fields[s.idx] = f"window:{name}:{base}:{end}"
 
     def _decode_node_body(
         self, node: _Node, scaling: bool, choices: bool, out: list[str], ind: str, is_root: bool

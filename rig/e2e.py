@@ -117,14 +117,18 @@ class E2ESpec:
                 f"{self.counter_max}."
             )
 
-    def crc_source(self, length: int) -> str:
-        """Python source of the CRC function for ``length``-byte payloads."""
+    def crc_expression(self, length: int) -> str:
+        """Python expression of the CRC of frame ``d`` (unrolled, Data ID folded in)."""
         state = CRC8_TABLE[CRC8_TABLE[self.crc_start ^ (self.data_id & 0xFF)] ^ (self.data_id >> 8)]
         expr = str(state)
         for i in range(length):
             if i != self.crc_byte:
                 expr = f"T[{expr} ^ d[{i}]]"
-        return f"def crc(d):\n    return {expr} ^ {self.crc_xor_out}\n"
+        return f"{expr} ^ {self.crc_xor_out}"
+
+    def crc_source(self, length: int) -> str:
+        """Python source of the CRC function for ``length``-byte payloads."""
+        return f"def crc(d):\n    return {self.crc_expression(length)}\n"
 
     def crc_function(self, length: int) -> Callable[[bytes | bytearray | memoryview], int]:
         """A fast CRC of the first ``length`` bytes of a frame (the CRC byte skipped)."""
@@ -159,7 +163,8 @@ def _byte_aligned_byte(message: CompiledMessage, name: str) -> int:
     return int(sig.start) // 8
 
 
-def _counter_reader(message: CompiledMessage, name: str) -> Callable[[Any], int]:
+def _counter_expression(message: CompiledMessage, name: str) -> str:
+    """Python expression of the counter signal's raw value in frame ``d``."""
     sig = message.signal(name)
     if sig.is_signed or sig.is_float or sig.scale != 1 or sig.offset != 0 or sig.length != 4:
         raise DbcError(
@@ -172,15 +177,12 @@ def _counter_reader(message: CompiledMessage, name: str) -> Callable[[Any], int]
     if sig.byte_order == "little_endian":
         start = int(sig.start)
         if start // 8 == (start + sig.length - 1) // 8:
-            index, shift = start // 8, start % 8
-            return lambda d: (d[index] >> shift) & mask
-        return lambda d: (int.from_bytes(d[:length], "little") >> start) & mask
+            return f"(d[{start // 8}] >> {start % 8}) & {mask}"
+        return f"(int.from_bytes(d[:{length}], 'little') >> {start}) & {mask}"
     network = 8 * (sig.start // 8) + 7 - sig.start % 8
-    shift = 8 * length - network - sig.length
     if network // 8 == (network + sig.length - 1) // 8:
-        index, bit = network // 8, 8 - network % 8 - sig.length
-        return lambda d: (d[index] >> bit) & mask
-    return lambda d: (int.from_bytes(d[:length], "big") >> shift) & mask
+        return f"(d[{network // 8}] >> {8 - network % 8 - sig.length}) & {mask}"
+    return f"(int.from_bytes(d[:{length}], 'big') >> {8 * length - network - sig.length}) & {mask}"
 
 
 def e2e_spec(message: CompiledMessage, db_message: Message | None = None) -> E2ESpec | None:
@@ -203,7 +205,7 @@ def e2e_spec(message: CompiledMessage, db_message: Message | None = None) -> E2E
             f'but no "{missing}"; E2E profile 1 needs both.'
         )
     crc_byte = _byte_aligned_byte(message, crc_name)
-    _counter_reader(message, counter_name)  # validates the counter signal
+    _counter_expression(message, counter_name)  # validates the counter signal
     source = db_message if db_message is not None else message.cantools_message
     return E2ESpec(
         message=message.name,
@@ -261,11 +263,17 @@ class E2EReceiver:
         self.last_counter: int | None = None
         self.last_status: E2EStatus = E2EStatus.INITIAL
         self.counts: dict[E2EStatus, int] = dict.fromkeys(E2EStatus, 0)
-        self._length = message.length
-        self._crc = spec.crc_function(message.length)
-        self._crc_byte = spec.crc_byte
-        self._counter = _counter_reader(message, spec.counter_signal)
         self._modulo = spec.counter_max + 1
+        #: generated: the received counter when the CRC matches, else -1 (IndexError: short)
+        self.source = (
+            "def crc_counter(d):\n"
+            f"    if {spec.crc_expression(message.length)} != d[{spec.crc_byte}]:\n"
+            "        return -1\n"
+            f"    return {_counter_expression(message, spec.counter_signal)}\n"
+        )
+        ns: dict[str, Any] = {"T": CRC8_TABLE}
+        exec(compile(self.source, f"<rig.e2e {message.name}.check>", "exec"), ns)
+        self._crc_counter: Callable[[bytes | bytearray | memoryview], int] = ns["crc_counter"]
 
     def check(self, data: bytes | bytearray | memoryview | None) -> E2EStatus:
         """Check one received frame (``None``: nothing received this cycle).
@@ -278,10 +286,16 @@ class E2EReceiver:
         """
         if data is None:
             status = E2EStatus.NO_NEW_DATA
-        elif len(data) < self._length or self._crc(data) != data[self._crc_byte]:
+            self.last_status = status
+            self.counts[status] += 1
+            return status
+        try:
+            counter = self._crc_counter(data)
+        except IndexError:  # shorter than the message
+            counter = -1
+        if counter < 0:
             status = E2EStatus.CRC_ERROR
         else:
-            counter = self._counter(data)
             last = self.last_counter
             if counter >= self._modulo:
                 status = E2EStatus.WRONG_SEQUENCE

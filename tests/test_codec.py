@@ -631,11 +631,10 @@ def run_identity(
             continue
         ok += check_encode(msg, cm, values, scaling, strict, counter)
         if ok and values and i % 4 == 0:
-            # round trip through the rig codec
+            # round trip: decode what was encoded (may fail in both, e.g. selector 9.7 -> id 9, raw 10)
             exp_ok, exp = outcome(lambda: msg.encode(values, scaling=scaling, strict=strict))  # noqa: B023
             if exp_ok:
-                back = cm.decode(exp, scaling=scaling)
-                assert same_dict(back, msg.decode(exp, decode_choices=False, scaling=scaling))
+                check_decode(msg, cm, exp, scaling, False)
     return n_payloads, ok
 
 

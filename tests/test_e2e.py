@@ -270,3 +270,24 @@ def test_repo_dbcs_round_trip(path: Path) -> None:
         assert first is E2EStatus.INITIAL
         for _ in range(20):
             assert rx.check(tx.encode(values)) is E2EStatus.OK
+
+
+@pytest.mark.parametrize(
+    ("start", "byte_order"),
+    [(8, "little_endian"), (14, "little_endian"), (11, "big_endian"), (9, "big_endian")],
+)
+def test_counter_layouts(start: int, byte_order: str) -> None:
+    """Counter inside one byte or across two, Intel and Motorola; CRC byte 0 or Motorola byte 3."""
+    for crc in (Signal("Lay_CRC", 0, 8), Signal("Lay_CRC", 31, 8, byte_order="big_endian")):
+        counter = Signal("Lay_Counter", start, 4, byte_order=byte_order)  # type: ignore[arg-type]
+        value = Signal("Value", 40, 16)
+        cm = compile_message(Message(0x55, "Lay", 8, [crc, counter, value]))
+        spec = e2e_spec(cm)
+        assert spec is not None and spec.crc_byte == (0 if crc.start == 0 else 3)
+        tx = E2ETransmitter(cm, spec)
+        rx = E2EReceiver(cm, spec)
+        for i in range(20):
+            frame = tx.encode({"Value": 1000 + i})
+            assert frame[spec.crc_byte] == spec.crc(frame)
+            assert cm.decode(frame)["Lay_Counter"] == i % 15
+            assert rx.check(frame) is (E2EStatus.INITIAL if i == 0 else E2EStatus.OK)
