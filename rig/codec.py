@@ -12,8 +12,12 @@ How it is fast
   signals) come out of one ``struct.Struct.unpack`` call, which also checks the
   frame length; other fields are shifted and masked out of
   ``int.from_bytes(data, "little")`` (Intel) or ``int.from_bytes(data, "big")``
-  (Motorola: in the big-endian integer every Motorola signal is contiguous);
-  the result is one dict display.
+  (Motorola: in the big-endian integer every Motorola signal is contiguous),
+  neighbours grouped into < 2**30 windows so that most operations are on
+  single-digit ints; small signals with choices, sign extension or a float
+  scale (up to 8/8/12 bits) are decoded through a precomputed tuple; the
+  result is one dict display. The dict itself (~150 ns for 5 keys) is the
+  largest single cost left.
 * encode: the values are looked up, converted to raw exactly as cantools does
   (``round((value - offset) / scale)``, the ``divmod`` path of
   ``LinearIntegerConversion`` for signals longer than 52 bits), range-checked
@@ -55,6 +59,9 @@ about bytes or values):
   applies); cantools rejects non ``int``/``float`` numbers;
 * ``decode`` defaults to ``decode_choices=False`` (cantools: ``True``); pass it
   explicitly to get choices;
+* the generated ``encode``/``decode`` also accept their keyword arguments
+  positionally (a keyword-only signature costs ~40 ns per call in CPython
+  3.11); the declared (typed) signatures are keyword-only;
 * messages cantools itself packs wrongly (signals not sorted by start bit with
   ``sort_signals=None``, overlapping signals loaded with ``strict=False``) and
   container messages are refused with a ``CodecError`` at compile time.
@@ -1336,6 +1343,18 @@ class CompiledMessage:
         """The generated Python source (all variants generated so far)."""
         return "\n".join(text for text in self._gen.funcs.values() if text)
 
+    def prepare(self) -> None:
+        """Generate every encode/decode variant now instead of on first use.
+
+        The defaults (``encode(values)``, ``decode(data)``) exist from the
+        start; other flag combinations are generated lazily (about a
+        millisecond once), which a real-time loop may want to do up front.
+        """
+        for scaling in (True, False):
+            for flag in (True, False):
+                self._variant(("e", scaling, flag))
+                self._variant(("d", scaling, flag))
+
     def signal(self, name: str) -> Signal:
         """The cantools signal ``name``; a one-line ``UnknownSignalError`` when absent."""
         try:
@@ -1354,29 +1373,29 @@ class CompiledMessage:
 
     # ---- variants and slow paths (called from the generated code)
 
-    def _enc_variant(self, values: Mapping[str, Any], scaling: Any, strict: Any) -> bytes:
-        key = ("e", bool(scaling), bool(strict))
+    def _variant(self, key: tuple[str, bool, bool]) -> Callable[..., Any]:
         fn = self._variants.get(key)
         if fn is None:
             with self._lock:
                 fn = self._variants.get(key)
                 if fn is None:
-                    fn = self._ns[self._gen.encoder(key[1], key[2], entry=False)]
+                    kind, scaling, flag = key
+                    if kind == "e":
+                        name = self._gen.encoder(scaling, flag, entry=False)
+                    else:
+                        name = self._gen.decoder(scaling, flag, entry=False)
+                    fn = cast("Callable[..., Any]", self._ns[name])
                     self._variants[key] = fn
-        result: bytes = fn(values)
+        return fn
+
+    def _enc_variant(self, values: Mapping[str, Any], scaling: Any, strict: Any) -> bytes:
+        result: bytes = self._variant(("e", bool(scaling), bool(strict)))(values)
         return result
 
     def _dec_variant(
         self, data: Data, scaling: Any, decode_choices: Any, allow_truncated: Any
     ) -> dict[str, DecodedValue]:
-        key = ("d", bool(scaling), bool(decode_choices))
-        fn = self._variants.get(key)
-        if fn is None:
-            with self._lock:
-                fn = self._variants.get(key)
-                if fn is None:
-                    fn = self._ns[self._gen.decoder(key[1], key[2], entry=False)]
-                    self._variants[key] = fn
+        fn = self._variant(("d", bool(scaling), bool(decode_choices)))
         result: dict[str, DecodedValue] = fn(data, allow_truncated)
         return result
 

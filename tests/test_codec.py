@@ -947,3 +947,27 @@ def test_no_signals_and_zero_length() -> None:
     cm = compile_message(msg)
     assert cm.encode({}) == msg.encode({}) == bytes(4)
     assert cm.decode(bytes(4)) == msg.decode(bytes(4)) == {}
+
+
+def test_prepare_and_source(fixed: Database) -> None:
+    msg = fixed.get_message_by_name("Gear")
+    cm = compile_message(msg)
+    assert "_dec01" not in cm.source
+    cm.prepare()
+    for name in (
+        "def encode",
+        "def decode",
+        "def _enc00",
+        "def _enc01",
+        "def _dec01",
+        "def _dec10",
+    ):
+        assert name in cm.source
+    data = msg.encode({"Gear": "D", "Flag": 1, "Temp": 0})
+    assert same_dict(
+        cm.decode(data, scaling=False, decode_choices=True), msg.decode(data, scaling=False)
+    )
+    assert cm.encode({"Gear": 3, "Flag": 1, "Temp": 40}, scaling=False) == msg.encode(
+        {"Gear": 3, "Flag": 1, "Temp": 40}, scaling=False
+    )
+    compile(cm.source, "<source>", "exec")  # the text is valid Python
