@@ -781,7 +781,13 @@ class _Generator:
         elif kind in ("linint", "linear"):
             scale = base.scale
             offset = base.offset
-            keep_offset = not (_is_zero(offset) and not (s.is_float and _negative_zero(offset)))
+            # ``v - 0`` is ``v``; ``(v - 0.0) / s`` is ``v / s`` for a float ``s`` (both
+            # convert an int ``v`` to float first) unless -0.0 flips the sign of a float raw
+            drop_offset = _is_zero(offset) and (
+                type(offset) is int
+                or (type(scale) is float and not (s.is_float and _negative_zero(offset)))
+            )
+            keep_offset = not drop_offset
             shifted = f"({v} - {self.const(offset)})" if keep_offset else v
             if kind == "linint" and scale == 1:
                 out.append(f"{body}{r} = round({shifted})")

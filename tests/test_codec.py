@@ -971,3 +971,36 @@ def test_prepare_and_source(fixed: Database) -> None:
         {"Gear": 3, "Flag": 1, "Temp": 40}, scaling=False
     )
     compile(cm.source, "<source>", "exec")  # the text is valid Python
+
+
+def test_zero_offsets_and_signed_zero() -> None:
+    """-0.0/+0.0/int 0 offsets with int/float scales: same bits as cantools, incl. -0.0."""
+    signals = []
+    combos = [
+        (2, 0.0),
+        (2, -0.0),
+        (2, 0),
+        (0.5, 0.0),
+        (0.5, -0.0),
+        (-0.5, 0),
+        (-0.5, 0.0),
+        (1, -0.0),
+    ]
+    for k, (scale, offset) in enumerate(combos):
+        for is_float in (True, False):
+            i = 2 * k + int(is_float)
+            conv = BaseConversion.factory(scale=scale, offset=offset, is_float=is_float)
+            signals.append(Signal(f"S{i}", 64 * i, 64, is_signed=not is_float, conversion=conv))
+    msg = Message(0x42, "Zeros", 8 * len(signals), signals, is_fd=True)
+    cm = compile_message(msg)
+    rnd = random.Random(SEED)
+    specials: list[Any] = [0, -0.0, 0.0, 1, -1, 2**60 + 1, -(2**61) - 3, 2.5, -2.5, 1e300, -1e-300]
+    for _ in range(300):
+        values = {s.name: rnd.choice(specials) for s in signals}
+        for scaling in (True, False):
+            exp_ok, exp = outcome(lambda: msg.encode(values, scaling=scaling))  # noqa: B023
+            got_ok, got = outcome(lambda: cm.encode(values, scaling=scaling))  # noqa: B023
+            assert exp_ok == got_ok, (values, exp, got)
+            if exp_ok:
+                assert got == exp, values
+                assert same_dict(cm.decode(got), msg.decode(exp, decode_choices=False))
