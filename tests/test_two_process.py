@@ -19,9 +19,15 @@ ROOT = Path(__file__).resolve().parents[1]
 pytestmark = pytest.mark.netns
 
 
-def last_node_values(path: Path, node: str) -> dict[str, float]:
+def node_values_at(path: Path, node: str, t_s: float) -> dict[str, float]:
+    """The node's logged values at ``t_s`` after the start of its log (the two processes do not
+    start and stop at the same instant: near the end one of them already misses the other)."""
+    start = read_info(path).start_ns
+    assert start is not None
     last: dict[str, float] = {}
-    for _, _, msg in iter_messages(path, [f"/nodes/{node}"]):
+    for _, log_ns, msg in iter_messages(path, [f"/nodes/{node}"]):
+        if log_ns - start > t_s * 1e9:
+            break
         last = msg
     return last
 
@@ -41,8 +47,8 @@ def test_plant_and_ecu_processes_close_the_loop(tmp_path: Path) -> None:
     )
     for p in procs:
         assert p.returncode == 0, p.stderr[-2000:]
-    fms = last_node_values(plant_log, "fms")
-    decu = last_node_values(ecu_log, "decu")
+    fms = node_values_at(plant_log, "fms", 5.0)
+    decu = node_values_at(ecu_log, "decu", 5.0)
     # PLA 10 deg -> 180 PPH ground idle; the processes start a few ms apart, so allow 2 PPH
     assert decu["demand_pph"] == pytest.approx(180.0)
     assert fms["flow_pph"] == pytest.approx(180.0, abs=2.0)
