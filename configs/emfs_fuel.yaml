@@ -7,7 +7,7 @@
 name: emfs_fuel
 description: DECU fuel-flow loop (PLA schedule + PI) against the FMS black-box model, PLA steps from the bench operator
 dbc: [../dbc/agt1500_emfs.dbc]
-bus: virtual:emfs
+bus: local:emfs
 clock: virtual
 period_us: 1000
 duration_s: 30

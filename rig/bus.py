@@ -2,7 +2,8 @@
 
 A *bus spec* names a python-can interface, a channel and typed options::
 
-    virtual:demo                                   in-process bus (the embedded default)
+    virtual:demo                                   in-process bus (python-can's)
+    local:demo                                     in-process bus, lean (rig.vbus; the embedded default)
     socketcan:vcan0 fd=true
     pcan:PCAN_USBBUS1 bitrate=500000
     kvaser:0 bitrate=500000 data_bitrate=2000000 fd=true
@@ -511,6 +512,10 @@ class RigBus:
             raise BusError(
                 f"Expected drain max_frames greater than or equal to 0, but got {max_frames}."
             )
+        fast = getattr(self._bus, "drain_queued", None)
+        if fast is not None and self._self_filter is None and not self._accept_nothing:
+            self._check_open("receive")
+            return list(fast(max_frames))
         frames: list[can.Message] = []
         while len(frames) < max_frames:
             msg = self.recv(0.0)

@@ -31,7 +31,7 @@ def emfs_doc() -> dict[str, Any]:
 
 def config_from(doc: dict[str, Any], tmp_path: Path, channel: str) -> Any:
     doc = dict(doc)
-    doc["bus"] = f"virtual:{channel}"
+    doc["bus"] = f"local:{channel}"
     path = ROOT / "configs" / "emfs_fuel.yaml"  # keep relative DBC paths resolving
     return parse_config(doc, path, yaml.safe_dump(doc))
 
@@ -119,7 +119,7 @@ class Corrupter(Model):
     channel = "corrupt"
 
     def reset(self) -> None:
-        self.bus = can.Bus(interface="virtual", channel=self.channel)
+        self.bus = can.Bus(interface="local", channel=self.channel)
 
     def step(self, t: float, dt: float) -> None:
         if 2.0 <= t < 2.5 and round(t * 1000) % 10 == 5:
