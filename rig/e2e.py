@@ -19,10 +19,12 @@ For each message the CRC is a generated, unrolled chain of table look-ups with
 the Data ID bytes folded into the start value (see ``E2ESpec.crc_source``);
 about 0.3 us for an 8-byte frame on the rig PC (``bench/bench_codec.py``).
 
-Note on the CRC parameters: docs/ARCHITECTURE.md fixes init 0xFF and xor-out
-0xFF, and that is the default here. The AUTOSAR E2E library's P01 chains
-``Crc_CalculateCRC8`` calls in a way that amounts to start 0x00 and no final
-XOR; set ``E2ESpec.crc_start``/``crc_xor_out`` to 0x00 to talk to such an ECU.
+Note on the CRC parameters: the AUTOSAR E2E library's P01 chains
+``Crc_CalculateCRC8(.., start, IsFirstCall=FALSE)`` over the Data ID low byte, high byte and the
+payload, starting from 0xFF, and XORs the result with 0xFF at the end. Because each non-first
+call starts from ``start ^ 0xFF`` and ends with ``^ 0xFF``, the chain amounts to one CRC8 (poly
+0x1D) with start 0x00 and no final XOR; those are the defaults here (``E2ESpec.crc_start``,
+``crc_xor_out``), so frames interoperate with AUTOSAR ECUs.
 """
 
 from __future__ import annotations
@@ -51,8 +53,8 @@ __all__ = [
     "e2e_spec",
 ]
 
-P01_CRC_START = 0xFF  # docs/ARCHITECTURE.md
-P01_CRC_XOR_OUT = 0xFF
+P01_CRC_START = 0x00  # AUTOSAR P01 chaining, see the module docstring
+P01_CRC_XOR_OUT = 0x00
 COUNTER_MAX = 14  # P01 counts 0..14; 15 is invalid
 _POLY = 0x1D
 
@@ -83,7 +85,7 @@ CRC8_TABLE = _make_table(_POLY)
 
 
 def crc8_j1850(
-    data: bytes | bytearray | memoryview, start: int = P01_CRC_START, xor_out: int = P01_CRC_XOR_OUT
+    data: bytes | bytearray | memoryview, start: int = 0xFF, xor_out: int = 0xFF
 ) -> int:
     """CRC8 SAE J1850 (poly 0x1D) of ``data``; ``crc8_j1850(b"123456789") == 0x4B``."""
     table = CRC8_TABLE

@@ -70,15 +70,25 @@ def cmd(db: Database) -> CompiledMessage:
 VALUES = {"Mode": 2, "Torque": -12.5, "Speed": 1000.0}
 
 
-def reference_crc(data_id: int, payload: bytes, crc_byte: int = 0) -> int:
-    """CRC8 J1850 bit by bit over Data ID low, high, payload without the CRC byte."""
-    crc = 0xFF
-    for byte in (
-        bytes((data_id & 0xFF, data_id >> 8)) + payload[:crc_byte] + payload[crc_byte + 1 :]
-    ):
+def autosar_crc_calculate_crc8(data: bytes, start: int, is_first_call: bool) -> int:
+    """AUTOSAR Crc_CalculateCRC8 (SWS_Crc): SAE J1850, bit by bit; a non-first call resumes
+    from ``start ^ 0xFF`` (undoing the previous call's final XOR)."""
+    crc = 0xFF if is_first_call else start ^ 0xFF
+    for byte in data:
         crc ^= byte
         for _ in range(8):
             crc = ((crc << 1) ^ 0x1D) & 0xFF if crc & 0x80 else (crc << 1) & 0xFF
+    return crc ^ 0xFF
+
+
+def reference_crc(data_id: int, payload: bytes, crc_byte: int = 0) -> int:
+    """E2E_P01Protect's CRC as the AUTOSAR E2E library writes it (DataIDMode BOTH)."""
+    crc = autosar_crc_calculate_crc8(bytes((data_id & 0xFF,)), 0xFF, False)
+    crc = autosar_crc_calculate_crc8(bytes((data_id >> 8,)), crc, False)
+    if crc_byte > 0:
+        crc = autosar_crc_calculate_crc8(payload[:crc_byte], crc, False)
+    if crc_byte + 1 < len(payload):
+        crc = autosar_crc_calculate_crc8(payload[crc_byte + 1 :], crc, False)
     return crc ^ 0xFF
 
 
