@@ -99,7 +99,9 @@ X_W_ISG = 10  # int T_m w_m dt [J]
 X_E_CLUTCH = 11  # clutch dissipation [J]
 X_E_DRIVELINE = 12  # DCT/final-drive losses and gear synchronisation [J]
 X_E_ROAD = 13  # work against road loads, grade and brakes [J]
-NX = 14
+X_LOCK_EVENTS = 14  # number of clutch lockings (diagnostics)
+X_UNLOCK_EVENTS = 15  # number of clutch unlockings (diagnostics)
+NX = 16
 
 # outputs
 Y_ENGINE_SPEED_RPM = 0
@@ -334,6 +336,8 @@ def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover 
     dx[X_E_CLUTCH] = 0.0 if locked else tc * (we - wm)
     dx[X_E_DRIVELINE] = ts * wm - tw * ww
     dx[X_E_ROAD] = tl * ww
+    dx[X_LOCK_EVENTS] = 0.0
+    dx[X_UNLOCK_EVENTS] = 0.0
 
 
 @njit(cache=True)
@@ -395,6 +399,7 @@ def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - c
         if abs(treq) > tcs:
             x[X_LOCKED] = 0.0
             x[X_SLIP_DIR] = 1.0 if treq > 0.0 else -1.0
+            x[X_UNLOCK_EVENTS] += 1.0
         return
     we = x[X_ENGINE_SPEED]
     wm = x[X_ISG_SPEED]
@@ -412,6 +417,7 @@ def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - c
             x[X_WHEEL_SPEED] = w / i
         x[X_E_CLUTCH] += ke0 - kinetic_energy(x, p)
         x[X_LOCKED] = 1.0
+        x[X_LOCK_EVENTS] += 1.0
     elif slip != 0.0 and crossed:
         x[X_SLIP_DIR] = 1.0 if slip > 0.0 else -1.0
     elif slip == 0.0 and treq != 0.0:
@@ -494,7 +500,7 @@ def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float
 STATE_NAMES = (
     "engine_speed_radps", "isg_speed_radps", "wheel_speed_radps", "clutch_locked", "slip_dir", "gear",
     "acc_filt_mps2", "jerk_mps3", "position_m", "engine_work_j", "isg_work_j", "clutch_loss_j",
-    "driveline_loss_j", "road_work_j",
+    "driveline_loss_j", "road_work_j", "lock_events", "unlock_events",
 )
 
 
