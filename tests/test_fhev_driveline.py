@@ -92,7 +92,7 @@ def test_energy_balance_with_losses_off() -> None:
     we, wm = rad(r["engine_speed_rpm"]), rad(r["isg_speed_rpm"])
 
     def mid(a: np.ndarray) -> np.ndarray:
-        return 0.5 * (a[1:] + a[:-1])
+        return np.asarray(0.5 * (a[1:] + a[:-1]))
 
     w_in = float(np.sum(r["in_engine_torque_nm"] * mid(we) + r["in_isg_torque_nm"] * mid(wm)) * dt)
     slip = we - wm

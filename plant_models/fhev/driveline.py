@@ -30,18 +30,22 @@ Discrete logic, all in :func:`post_step` after each substep (the kernel itself i
 
 - ``dir`` (state ``X_SLIP_DIR``, +-1) is the friction direction while slipping. It is held over a
   substep, so ``rhs`` has no discontinuity inside a step; a slip zero-crossing is detected at the
-  end of the substep (``slip * dir <= 0``).
+  end of the substep (``slip * dir <= 0``); the slip overshoots zero by at most one substep's
+  change (~0.07 rad/s here), which the momentum-conserving merge then removes.
 - lock when ``T_cs > 0`` and ``|T_req| <= T_cs`` and (the slip crossed zero, or ``|slip| <
   lock_slip_radps`` while still falling). Locking merges the two speeds conserving the momentum
   ``I_e w_e + J_2 w_m`` (``J_2 = I_m + I_w/i^2``; a plastic impact); the kinetic energy it
   removes is added to the clutch dissipation ``X_E_CLUTCH``.
 - unlock when ``|T_req| > T_cs``; ``dir = sgn(T_req)``. Since ``mu_s > mu_d`` the clutch only
-  re-locks once the needed torque falls below the dynamic torque: the hysteresis is physical, and
-  neither decision can repeat on the next substep (no chatter).
-- gear (input, 0 = neutral, 1..n) engages at the substep after it changes: an instantaneous
+  re-locks once the needed torque falls below the dynamic torque: the hysteresis is physical. Even
+  with ``mu_s = mu_d`` a re-lock needs the slip to come back through zero, so neither decision can
+  repeat on the next substep (no chatter).
+- gear (input, 0 = neutral, 1..n) engages at the next ``post_step`` (``advance`` runs one before
+  its first substep, so at once in ``Driveline.step``; after one substep in a composite): an instantaneous
   synchronisation conserving ``I_w w_w + i I_in w_m`` (``I_in = I_m``, plus ``I_e`` when locked);
   the kinetic energy lost goes to ``X_E_DRIVELINE``. An unknown gear number is neutral.
-- engine end stop: while slipping, the crankshaft is not driven backwards (``engine_no_reverse``).
+- engine end stop: while slipping, the crankshaft is not driven backwards (``engine_no_reverse``);
+  locked to a driveline that rolls backwards, it turns backwards with it.
 - projections ``w_w = w_m / i`` in gear and ``w_e = w_m`` when locked remove rounding drift.
 
 Road loads (seed 001 eqs 94-99): ``F = F_a + F_r + F_g + F_b``, ``T_L = r_w F``; the sign of the
@@ -53,6 +57,9 @@ Jerk: the vehicle acceleration ``a = r_w dw_w`` through a second-order low-pass
 ``w_j^2 / (s^2 + 2 zeta w_j s + w_j^2)`` (``jerk_filter_hz``, Butterworth damping); the jerk output
 is the derivative of the filtered acceleration (a filter state), i.e. ``s w_j^2/(...)`` applied to
 ``a``. The velocity jump of a gear synchronisation is not seen by it (an impulse).
+
+Cost (measured, 2-core shared box): ``rhs`` ~0.13 us, ``post_step`` ~0.14 us, one ODE3 substep
+with its ``post_step`` in :func:`advance` ~0.55 us; ``Driveline.step`` of 1 ms (10 substeps) ~10 us.
 
 Energy bookkeeping states (J): engine work ``int T_e w_e``, ISG work ``int T_m w_m``, clutch
 dissipation ``int T_c (w_e - w_m)`` (+ locking impacts), driveline losses (``eta_t`` and gear
@@ -242,7 +249,8 @@ def road_load(ww: float, u: Any, p: Any) -> tuple[float, float]:  # pragma: no c
     rw = p[P_RW]
     mg = p[P_MASS] * p[P_G]
     v = ww * rw
-    alpha = math.atan(0.01 * u[U_GRADE_PCT])
+    tan_a = 0.01 * u[U_GRADE_PCT]
+    cos_a = 1.0 / math.sqrt(1.0 + tan_a * tan_a)  # alpha = atan(grade / 100)
     s = ww / p[P_WMIN]  # sgn(v) with the standstill ramp of seed 002 eqs 17-18
     if s > 1.0:
         s = 1.0
@@ -250,8 +258,8 @@ def road_load(ww: float, u: Any, p: Any) -> tuple[float, float]:  # pragma: no c
         s = -1.0
     loss = p[P_LOSSES]
     fa = loss * 0.5 * p[P_RHO] * p[P_CD] * p[P_AF] * v * abs(v)  # (95)
-    fr = loss * math.cos(alpha) * mg * (p[P_CR0] + p[P_CR1] * v * v) * s  # (96)
-    fg = math.sin(alpha) * mg  # (97)
+    fr = loss * cos_a * mg * (p[P_CR0] + p[P_CR1] * v * v) * s  # (96)
+    fg = tan_a * cos_a * mg  # (97) sin(alpha) m g
     tb = min(max(u[U_BRAKE_TORQUE_NM], 0.0), mg * rw) * s  # (98), as a wheel torque
     tl = rw * (fa + fr + fg) + tb  # (94), (99)
     return tl, tl / rw
