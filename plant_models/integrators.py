@@ -11,6 +11,10 @@ loop allocates nothing::
 real-time solver in seed 003) steps of ``h`` seconds from ``t``, updating ``x`` in place, with
 ``work`` a ``(4, len(x))`` scratch array from :func:`workspace`. Measured here: 0.03 us per step
 for a 2-state kernel, about 7 us call overhead, so call it once per loop period with many substeps.
+Taking the kernel as an argument makes these two uncacheable on disk (numba 0.68 fails to reload
+such entries), so each process compiles them on first use (~0.5 s). Models that need a short
+start-up write their own cached ``advance`` with the same three stages (see
+``plant_models/fhev/driveline.py``), tested bit-identical against ``ode3_advance``.
 
 Why numba: a pure-Python ODE3 step of an 8-state model costs ~15 us; the FHEV and EMFS plants need
 10^5 steps per simulated second at their 1e-5 s substeps to reach 30x real time.
@@ -34,7 +38,7 @@ def workspace(nx: int) -> FloatArray:
     return np.zeros((5, nx))
 
 
-@njit(cache=True)
+@njit(cache=False)  # a kernel argument: numba's on-disk cache of such entries breaks (numba 0.68)
 def ode3_advance(f: Any, t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
     """n Bogacki-Shampine 3rd-order steps of h; x updated in place; returns the end time."""
     k1 = w[0]
@@ -56,7 +60,7 @@ def ode3_advance(f: Any, t: float, x: Any, u: Any, p: Any, h: float, n: int, w: 
     return t
 
 
-@njit(cache=True)
+@njit(cache=False)
 def rk4_advance(f: Any, t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
     """n classical Runge-Kutta 4th-order steps of h; x updated in place; returns the end time."""
     k1 = w[0]
