@@ -11,8 +11,10 @@ import math
 
 import numpy as np
 import pytest
+from numba import njit
 
 from plant_models.fhev import engine as E
+from plant_models.integrators import ode3_advance, workspace
 from rig.errors import ConfigError
 from rig.model import load_params
 
@@ -68,7 +70,7 @@ def throttle_step(final_nm: float = 64.0, over: Overrides | None = None) -> dict
     for k in range(2000):
         m.step(k * dt, dt)
         torque.append(m.outputs["torque_nm"])
-        lam.append(m.outputs["lambda"])
+        lam.append(m.outputs["lambda_cyl"])
     tq = np.array(torque)
     t = dt * np.arange(1, len(tq) + 1)
     final = tq[-1]
@@ -216,7 +218,7 @@ def test_exact_wall_wetting_compensation_cancels_the_film() -> None:
     """With the ECU's estimates equal to the film (x^ = x, tau^ = tau) the port fuel is lambda = 1 always."""
     m = steady(12.0, 1500.0, over={"ecu_film_fraction_x": 0.22, "ecu_film_time_constant_s": 0.25})
     m.inputs["throttle_deg"] = 20.0
-    lam = run(m, 1.0, key="lambda")
+    lam = run(m, 1.0, key="lambda_cyl")
     assert np.max(np.abs(lam - 1.0)) < 1e-6
 
 
@@ -329,7 +331,7 @@ def test_full_throttle_torque_and_bsfc(speed: float) -> None:
     assert 0.30 <= eta_i <= 0.38
     assert 240.0 <= bsfc <= 320.0
     assert out["map_kpa"] > 100.3
-    assert out["lambda"] == pytest.approx(1.0, abs=1e-4)
+    assert out["lambda_cyl"] == pytest.approx(1.0, abs=1e-4)
     assert out["torque_nm"] == pytest.approx(out["indicated_torque_nm"] - out["drag_torque_nm"], rel=1e-12)
 
 
@@ -383,3 +385,23 @@ def test_numba_interface() -> None:
         "throttle_deg", "ignition", "speed_rpm", "load_torque_nm", "spark_advance_deg", "lambda_target",
     ]
     assert p[E.P_SUBSTEP] == 1e-4
+
+
+def test_advance_is_ode3_plus_post_step() -> None:
+    """The compiled loop is ode3_advance's Bogacki-Shampine step + post_step, bit for bit (free mode,
+    firing, during a transient). ode3_advance is recompiled here without its on-disk cache."""
+    ode3 = njit(ode3_advance.py_func)
+    m = engine(speed_mode="free", initial_speed_rpm=1200.0)
+    u = np.array([18.0, 1.0, 0.0, 20.0, 25.0, 1.0])
+    x1, x2 = m.x.copy(), m.x.copy()
+    x1[E.X_PM] = x2[E.X_PM] = 40e3
+    h = m.h
+    E.advance(0.0, x1, u, m.p, h, 300, workspace(E.NX))
+    w = workspace(E.NX)
+    E.post_step(0.0, x2, u, m.p)
+    t = 0.0
+    for _ in range(300):
+        t = ode3(E.rhs, t, x2, u, m.p, h, 1, w)
+        E.post_step(t, x2, u, m.p)
+    assert np.array_equal(x1, x2)
+    assert x1[E.X_QB2] > 0.0

@@ -42,12 +42,13 @@ Choices the paper leaves open (each parameter's source in ``engine.yaml`` says "
 
 Why the step response overshoots (section 2.2's "slight overshoot"): at an imposed speed the
 air path (3) is first order and the delay is two real lags, so the cylinder air flow never
-overshoots. The fuel does: the wall-wetting compensation is calibrated slightly rich (x^ > x, as
-ECUs are, to avoid lean hesitation on tip-in), so the port fuel flow leads the air and passes
-through lambda ~ 0.9-0.95 -- the max-torque mixture, about 3 % more torque than lambda = 1 at the
-same air -- while the air charge approaches its final value; the torque then settles back with
-tau^(1 - x^) as the film fills. Without compensation (x^ = 0) the film x = 0.22, tau = 0.25 s
-gives a lean dip (lambda up to ~1.1) and a slow, monotonic approach instead.
+overshoots, and rich mixtures are air-limited (torque ~ air x eta(lambda)/lambda, at most +3.4 %
+at lambda 0.88). The fuel does: the wall-wetting compensation is calibrated rich of the true
+film (x^ = 0.38 > x = 0.22, tau^ = 0.35 s > tau = 0.25 s: tip-in enrichment, as ECUs are set to
+avoid lean hesitation), so the port fuel leads the air and the cylinder lambda dips to ~0.89 (the
+max-torque mixture) while the air charge approaches its final value; the torque overshoots by
+~2.5 % and settles back as the compensator's excess decays. Without compensation (x^ = 0) the
+film gives a lean dip (lambda up to 1.11) and a slow, monotonic approach (t95 0.43 s, not 0.28 s).
 
 Discrete logic lives in :func:`post_step` (after each substep): pressure clamps, non-negative
 film and lag states, w >= 0; in "imposed" mode the speed state is set to the ``speed_rpm`` input.
@@ -62,7 +63,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, ode3_advance, workspace
+from plant_models.integrators import FloatArray, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 
@@ -98,7 +99,7 @@ Y_FRICTION_TORQUE_NM = 7  # T_fric [Nm]
 Y_PUMPING_TORQUE_NM = 8  # T_pump [Nm]
 Y_THROTTLE_AIR_FLOW_GPS = 9  # m_at [g/s]
 Y_PORT_FUEL_FLOW_GPS = 10  # m_f into the cylinders [g/s]
-Y_LAMBDA = 11  # cylinder lambda m_ap / (AFR m_f) [-] (99 with no fuel)
+Y_LAMBDA_CYL = 11  # cylinder lambda m_ap / (AFR m_f) [-] (99 with no fuel)
 NY = 12
 
 # packed parameters (SI)
@@ -382,7 +383,7 @@ def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cov
     y[Y_PUMPING_TORQUE_NM] = t_p
     y[Y_THROTTLE_AIR_FLOW_GPS] = m_at * 1e3
     y[Y_PORT_FUEL_FLOW_GPS] = m_f * 1e3
-    y[Y_LAMBDA] = lam
+    y[Y_LAMBDA_CYL] = lam
 
 
 @njit(cache=True)
@@ -394,18 +395,31 @@ def initial_state(p: Any) -> Any:  # pragma: no cover - compiled
     return x
 
 
-# ode3_advance's own code, inlined at the numba IR level so that the call to rhs is static: passing
-# the rhs dispatcher as a value into a non-inlined ode3_advance makes ``advance`` uncachable
-# ("uses dynamic globals"), which would cost ~2 s of compilation in every process.
-_ode3_inline = njit(inline="always")(ode3_advance.py_func)
-
-
 @njit(cache=True)
 def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
-    """``post_step`` (applies the inputs' imposed speed at once), then n x (ODE3 substep + post_step)."""
+    """``post_step`` (applies the imposed speed at once), then n x (ODE3 substep + post_step).
+
+    The substep is ``plant_models.integrators.ode3_advance``'s Bogacki-Shampine step written out
+    (tests/test_fhev_engine.py checks it is bit-identical): passing ``rhs`` to ``ode3_advance``
+    from here makes this function uncacheable (a dispatcher as a global value). ``w`` is a
+    :func:`plant_models.integrators.workspace` ``(5, NX)``.
+    """
+    k1 = w[0]
+    k2 = w[1]
+    k3 = w[2]
+    xs = w[3]
     post_step(t, x, u, p)
     for _ in range(n):
-        t = _ode3_inline(rhs, t, x, u, p, h, 1, w)
+        rhs(t, x, u, p, k1)
+        for i in range(NX):
+            xs[i] = x[i] + 0.5 * h * k1[i]
+        rhs(t + 0.5 * h, xs, u, p, k2)
+        for i in range(NX):
+            xs[i] = x[i] + 0.75 * h * k2[i]
+        rhs(t + 0.75 * h, xs, u, p, k3)
+        for i in range(NX):
+            x[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
+        t += h
         post_step(t, x, u, p)
     return t
 
@@ -436,7 +450,7 @@ class Engine(Model):
         "pumping_torque_nm": Port("Nm", 0.0, "pumping torque (P_exh - P_m) V_e / (4 pi)"),
         "throttle_air_flow_gps": Port("g/s", 0.0, "air mass flow past the throttle m_at (eq 1)"),
         "port_fuel_flow_gps": Port("g/s", 0.0, "cylinder port fuel flow m_f = m_fv + m_ff (eq 4)"),
-        "lambda": Port("-", 0.0, "cylinder air/fuel ratio relative to stoichiometric (99: no fuel)"),
+        "lambda_cyl": Port("-", 0.0, "cylinder air/fuel ratio relative to stoichiometric (99: no fuel)"),
     }
     PARAMS_FILE: ClassVar[Path | None] = Path(__file__).with_name("engine.yaml")
     _INPUT_ORDER = ("throttle_deg", "ignition", "speed_rpm", "load_torque_nm", "spark_advance_deg", "lambda_target")

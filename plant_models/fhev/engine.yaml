@@ -4,8 +4,9 @@
 #
 # Engine: a 1.5 L port-injected (MFI) four-stroke four-cylinder gasoline engine, the usual size
 # for a C-segment full hybrid; with Hendricks' single-valve volumetric efficiency (S_i, y_i) and
-# the seed 002 friction it makes ~100 Nm at full load, so the seed's 0 -> 64 Nm step is a part-
-# throttle step (throttle ~9 -> ~16 deg at 2000 r/min, MAP ~30 -> ~70 kPa).
+# the seed 002 friction it makes 104-106 Nm at full load (1500-2500 r/min), so the seed's
+# 0 -> 64 Nm step is a part-throttle step: at 1500 r/min, throttle 8.1 -> 15.6 deg, MAP 31 -> 74 kPa.
+# Measured (tests): 95 % of 64 Nm after 0.266 s, 64 Nm first reached after 0.33 s, overshoot 2.5 %.
 speed_mode:
   value: imposed
   unit: "-"
@@ -65,7 +66,7 @@ displacement_l:
 manifold_volume_l:
   value: 2.3
   unit: "L"
-  source: "chosen: V_m of eq 3 (plenum + runners + ports, 1.3 x V_e); sets the manifold filling time constant 120 V_m / (n V_e S_i) = 84 ms at 2000 r/min, which with the delay gives the seed's 0.28 s"
+  source: "chosen: V_m of eq 3 (plenum + runners + ports, 1.5 x V_e); sets the manifold filling time constant 120 V_m / (n V_e S_i) = 0.13 s at 1500 r/min (choked), which with the delay and the fuelling gives the seed's 0.28 s"
 manifold_temperature_k:
   value: 310.0
   unit: "K"
@@ -95,11 +96,11 @@ afr_stoich:
 ecu_film_fraction_x:
   value: 0.38
   unit: "-"
-  source: "chosen: the ECU's wall-wetting compensator estimate x^ (0 = plain lambda feed-forward on m_ap); calibrated rich of the true 0.22 as tip-in enrichment: the port fuel leads the air by up to 11 %, which is what gives section 2.2's slight torque overshoot"
+  source: "chosen: the ECU's wall-wetting compensator estimate x^ (0 = plain lambda feed-forward on m_ap; 0.22 with tau^ 0.25 cancels the film exactly); calibrated rich of the true 0.22 as tip-in enrichment: the port fuel leads the air, lambda dips to 0.89 on a tip-in, which gives section 2.2's slight torque overshoot (2.5 %)"
 ecu_film_time_constant_s:
   value: 0.35
   unit: "s"
-  source: "chosen: the ECU's estimate tau^, the seed's tau_u = 0.25 s"
+  source: "chosen: the ECU's estimate tau^, rich of the seed's tau_u = 0.25 s (see ecu_film_fraction_x)"
 
 # --- (5) indicated torque ------------------------------------------------------------------------
 lower_heating_value_mj_per_kg:
