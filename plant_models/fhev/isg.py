@@ -17,13 +17,15 @@ Inverter (averaged: the PWM/switching ripple is not modelled), torque-control mo
    that gives the paper's ~25 ms torque step response (section 3.2; see ``isg.yaml``);
 3. current references: MTPA (i_d < 0 uses the reluctance torque of L_d < L_q), field weakening
    on the constant-torque curve when the MTPA point would need more than the voltage budget;
-4. PI current loops (pole-zero cancellation, bandwidth ``current_loop_bandwidth_rad_s``) with
+4. PI current loops (K_p = w_c L, K_i = w_i K_p; ``current_loop_bandwidth_rad_s``,
+   ``current_loop_integral_rad_s``) with
    cross-coupling and back-EMF decoupling, voltage limit |u| <= u_dc/sqrt(3) by scaling, and
    back-calculation anti-windup.
 
-Stages 1 and 3 are the inverter's sampled reference task: :func:`post_step` runs them after every
-substep and keeps the result in state entries (``X_IDREF``, ``X_IQREF``, ``X_TAVAIL``, constant
-inside a substep). Stages 2 and 4 are continuous states integrated by ODE3 in :func:`rhs`.
+Stages 1 and 3 are the inverter's sampled reference task: :func:`post_step` runs them every
+``reference_period_s`` (10 kHz, the PWM rate) of simulated time and holds the result in state
+entries (``X_IDREF``, ``X_IQREF``, ``X_TAVAIL``; ``X_TNEXT`` is its next sample time). Stages 2
+and 4 are continuous states integrated by ODE3 in :func:`rhs`.
 ``enable`` < 0.5 switches the gate drive off: :func:`post_step` zeroes currents, integrators and
 reference at once (the diode freewheel, ~L i_max / u_dc = 0.3 ms, is neglected; valid while the
 line back-EMF stays below u_dc, i.e. up to ``u_dc / (sqrt(3) Psi_m p)`` rad/s mechanical,
@@ -31,6 +33,8 @@ line back-EMF stays below u_dc, i.e. up to ``u_dc / (sqrt(3) Psi_m p)`` rad/s me
 
 Units: SI inside (A, V, Wb, H, rad/s, N m, W); ports in Nm, r/min, V, A, W.
 DC-side power is 3/2 (u_d i_d + u_q i_q): the inverter is ideal, as in seed 001 sec. 2.2.2.
+Kernels compile with ``error_model="numpy"`` (no zero-division checks: every divisor is a
+parameter that :func:`pack` keeps > 0, or guarded); it halves the cost of a substep.
 """
 
 from __future__ import annotations
@@ -56,7 +60,8 @@ X_WM = 5  # rotor speed [rad/s] (free mode: integrated; imposed mode: copy of th
 X_IDREF = 6  # d current reference [A] (sampled by post_step)
 X_IQREF = 7  # q current reference [A] (sampled by post_step)
 X_TAVAIL = 8  # available torque at this speed and DC voltage [N m] (sampled by post_step)
-NX = 9
+X_TNEXT = 9  # next sample time of the reference task [s]
+NX = 10
 
 # inputs
 U_TORQUE_REQ = 0  # torque request [Nm], positive = motoring
@@ -91,25 +96,33 @@ P_IMAX = 7
 P_KV = 8
 P_KPD = 9
 P_KPQ = 10
-P_KI = 11
-P_KAW = 12
-P_TAU = 13
-P_T_PEAK = 14
-P_W_BASE = 15
-P_W_FADE = 16
-P_W_MAX = 17
-P_FREE = 18
-P_W0 = 19
-P_T_I = 20  # MTPA torque at i_max [N m]
-P_ID_I = 21  # MTPA d current at i_max [A]
-P_IQ_I = 22  # MTPA q current at i_max [A]
-P_SUBSTEP = 23
-P_VDC_NOM = 24
-NP = 25
+P_KID = 11
+P_KIQ = 12
+P_KAW = 13
+P_TAU = 14
+P_T_PEAK = 15
+P_W_BASE = 16
+P_W_FADE = 17
+P_W_MAX = 18
+P_FREE = 19
+P_W0 = 20
+P_T_I = 21  # MTPA torque at i_max [N m]
+P_ID_I = 22  # MTPA d current at i_max [A]
+P_IQ_I = 23  # MTPA q current at i_max [A]
+P_SUBSTEP = 24
+P_VDC_NOM = 25
+P_INV_LD = 26  # 1 / L_d [1/H] (reciprocals: a multiply is 3x cheaper than a divide)
+P_INV_LQ = 27
+P_INV_TAU = 28
+P_INV_J = 29
+P_TS = 30  # reference task period [s]
+NP = 31
 
-MTPA_ITERATIONS = 8  # Newton steps from above on a convex curve: 5 reach 1e-12 at 180 Nm
-FW_BISECTIONS = 30  # field-weakening d current to (psi_m / L_d) / 2^30 ~ 3e-7 A
+MTPA_ITERATIONS = 12  # Newton steps on a convex curve: ~5 cold at 180 Nm, 1-2 warm
+FW_ITERATIONS = 60  # safeguarded Newton for the field-weakening i_d: 2-3 steps warm, 60 bisections worst case
+FW_TOLERANCE_A = 1e-5  # [A] last Newton step; the error left is ~1e-10 A
 SQRT3 = math.sqrt(3.0)
+INV_SQRT3 = 1.0 / SQRT3
 RPM = math.pi / 30.0  # rad/s per r/min
 
 
@@ -135,6 +148,7 @@ def pack(params: Params) -> FloatArray:
     vdc = params.number("dc_voltage_nominal_v", minimum=1.0)
     kv = params.number("voltage_margin", minimum=0.1, maximum=1.0)
     wc = params.number("current_loop_bandwidth_rad_s", minimum=1.0)
+    wi = params.number("current_loop_integral_rad_s", minimum=0.0, maximum=wc / 4.0)
     kaw = params.number("antiwindup_gain_per_s", minimum=0.0)
     tau = params.number("torque_filter_tau_s", minimum=0.0)
     t_peak = params.number("peak_torque_nm", minimum=1e-3)
@@ -143,6 +157,7 @@ def pack(params: Params) -> FloatArray:
     n_max = params.number("max_speed_rpm", minimum=n_fade + 1.0)
     n0 = params.number("initial_speed_rpm")
     h = params.number("substep_s", minimum=1e-8, maximum=1e-3)
+    ts = params.number("reference_period_s", minimum=1e-7, maximum=1e-3)
     mode = params["speed_mode"]
     if mode not in ("imposed", "free"):
         raise ConfigError(f'{o}: parameter "speed_mode" must be "imposed" or "free", but got {mode!r}.')
@@ -175,9 +190,10 @@ def pack(params: Params) -> FloatArray:
     p[P_B] = b
     p[P_IMAX] = imax
     p[P_KV] = kv
-    p[P_KPD] = wc * ld  # pole-zero cancellation: closed loop 1 / (1 + s / wc)
+    p[P_KPD] = wc * ld  # closed loop s^2 + (w_c + R/L) s + w_c w_i: both poles fast (see isg.yaml)
     p[P_KPQ] = wc * lq
-    p[P_KI] = wc * r
+    p[P_KID] = wi * wc * ld
+    p[P_KIQ] = wi * wc * lq
     p[P_KAW] = kaw
     p[P_TAU] = tau
     p[P_T_PEAK] = t_peak
@@ -191,10 +207,15 @@ def pack(params: Params) -> FloatArray:
     p[P_IQ_I] = iq_i
     p[P_SUBSTEP] = h
     p[P_VDC_NOM] = vdc
+    p[P_INV_LD] = 1.0 / ld
+    p[P_INV_LQ] = 1.0 / lq
+    p[P_INV_TAU] = 1.0 / tau
+    p[P_INV_J] = 1.0 / j
+    p[P_TS] = ts
     return p
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def initial_state(p: Any) -> Any:  # pragma: no cover - compiled
     """x0: no current, no reference, rotor at ``initial_speed_rpm``, envelope at standstill."""
     x = np.zeros(NX)
@@ -203,7 +224,7 @@ def initial_state(p: Any) -> Any:  # pragma: no cover - compiled
     return x
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def envelope_torque(wm_abs: float, p: Any) -> float:  # pragma: no cover - compiled
     """Rated envelope [N m] at |w_m| [rad/s]: T_peak to base speed, T_peak w_base / w above, fade to 0 at w_max."""
     if wm_abs <= p[P_W_BASE]:
@@ -215,7 +236,7 @@ def envelope_torque(wm_abs: float, p: Any) -> float:  # pragma: no cover - compi
     return 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def flux_limit(we_abs: float, udc: float, p: Any) -> float:  # pragma: no cover - compiled
     """Steady-state flux budget [Wb] at |w_e| [rad/s]: (k_v u_dc/sqrt3 - R i_max) / w_e (>= 0)."""
     budget = p[P_KV] * max(udc, 0.0) / SQRT3 - p[P_R] * p[P_IMAX]
@@ -224,7 +245,7 @@ def flux_limit(we_abs: float, udc: float, p: Any) -> float:  # pragma: no cover 
     return float(budget / max(we_abs, 1e-9))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def voltage_limited_torque(lam: float, p: Any) -> float:  # pragma: no cover - compiled
     """Largest |torque| [N m] inside the current circle i_max and the flux ellipse |psi| <= lam [Wb]."""
     if lam <= 0.0:
@@ -250,7 +271,7 @@ def voltage_limited_torque(lam: float, p: Any) -> float:  # pragma: no cover - c
     return float(1.5 * p[P_POLE_PAIRS] * i_q * (psi + (ld - lq) * i_d))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def torque_available(wm: float, udc: float, p: Any) -> float:  # pragma: no cover - compiled
     """|torque| [N m] the ISG can give at rotor speed w_m [rad/s] and DC voltage u_dc [V]."""
     wm_abs = abs(wm)
@@ -258,15 +279,20 @@ def torque_available(wm: float, udc: float, p: Any) -> float:  # pragma: no cove
     return max(0.0, min(envelope_torque(wm_abs, p), voltage_limited_torque(lam, p)))
 
 
-@njit(cache=True)
-def mtpa_currents(t_abs: float, p: Any) -> tuple[float, float]:  # pragma: no cover - compiled
-    """MTPA (i_d <= 0, i_q >= 0) [A] for |torque| t_abs [N m]: Newton on i_q along the MTPA curve."""
+@njit(cache=True, error_model="numpy", inline="always")
+def mtpa_currents(t_abs: float, p: Any, iq_guess: float) -> tuple[float, float]:  # pragma: no cover - compiled
+    """MTPA (i_d <= 0, i_q >= 0) [A] for |torque| t_abs [N m]: Newton on i_q along the MTPA curve.
+
+    The torque along the MTPA curve is convex and increasing in i_q, so Newton converges from any
+    start >= 0 (from below the first step lands above, then it decreases monotonically).
+    ``iq_guess`` > 0 warm-starts it (the previous reference: 1-2 steps); else T / (3/2 p psi_m).
+    """
     if t_abs <= 0.0:
         return 0.0, 0.0
     k = 1.5 * p[P_POLE_PAIRS]
     psi = p[P_PSI]
     a = p[P_LQ] - p[P_LD]
-    iq = t_abs / (k * psi)  # above the solution: the reluctance term only adds torque
+    iq = iq_guess if iq_guess > 0.0 else t_abs / (k * psi)
     for _ in range(MTPA_ITERATIONS):
         q = math.sqrt(psi * psi + 4.0 * a * a * iq * iq)
         i_d = -2.0 * a * iq * iq / (psi + q)  # MTPA: i_d = psi/2a - sqrt(psi^2/4a^2 + i_q^2)
@@ -274,37 +300,56 @@ def mtpa_currents(t_abs: float, p: Any) -> tuple[float, float]:  # pragma: no co
         df = k * (psi - a * i_d) + 2.0 * k * a * a * iq * iq / q
         step = f / df
         iq -= step
-        if abs(step) < 1e-12 * iq:
+        if abs(step) < 1e-5 * iq + 1e-12:  # quadratic convergence: the error left is ~1e-10 iq
             break
     q = math.sqrt(psi * psi + 4.0 * a * a * iq * iq)
     return -2.0 * a * iq * iq / (psi + q), iq
 
 
-@njit(cache=True)
-def current_references(t_cmd: float, we: float, udc: float, p: Any) -> tuple[float, float]:  # pragma: no cover - compiled
+@njit(cache=True, error_model="numpy", inline="always")
+def current_references(
+    t_cmd: float, we: float, udc: float, p: Any, id_guess: float, iq_guess: float
+) -> tuple[float, float]:  # pragma: no cover - compiled
     """(i_d*, i_q*) [A] for torque t_cmd [N m] at w_e [rad/s], u_dc [V]: MTPA, else field weakening.
 
     t_cmd must already be within the available torque. Field weakening moves along the
-    constant-torque curve to more negative i_d until the flux meets the budget (bisection: the
-    flux grows monotonically with i_d there); a remainder outside the current circle is cut in i_q.
+    constant-torque curve to more negative i_d until the flux meets the budget: the flux grows
+    monotonically with i_d there, so a Newton step kept inside a shrinking bracket (bisection when
+    it would leave it) finds it, warm-started at ``id_guess`` (the previous reference); a remainder
+    outside the current circle (only at the very limit) is cut in i_q. ``iq_guess`` warm-starts MTPA.
     """
     t_abs = abs(t_cmd)
-    i_d, i_q = mtpa_currents(t_abs, p)
+    i_d, i_q = mtpa_currents(t_abs, p, abs(iq_guess))
     ld, lq, psi, imax = p[P_LD], p[P_LQ], p[P_PSI], p[P_IMAX]
-    lam = flux_limit(abs(we), udc, p)
-    if (ld * i_d + psi) ** 2 + (lq * i_q) ** 2 > lam * lam:
+    lam2 = flux_limit(abs(we), udc, p) ** 2
+    if (ld * i_d + psi) ** 2 + (lq * i_q) ** 2 > lam2:
         k = 1.5 * p[P_POLE_PAIRS]
         a = lq - ld
         lo = max(-psi / ld, -imax)
         hi = i_d
-        for _ in range(FW_BISECTIONS):
-            mid = 0.5 * (lo + hi)
-            iqm = t_abs / (k * (psi - a * mid))
-            if (ld * mid + psi) ** 2 + (lq * iqm) ** 2 > lam * lam:
-                hi = mid
-            else:
-                lo = mid
-        i_d = lo
+        iq_lo = t_abs / (k * (psi - a * lo))
+        if (ld * lo + psi) ** 2 + (lq * iq_lo) ** 2 > lam2:
+            i_d = lo  # no point of this torque fits the budget (only transiently, t_cmd > available)
+        else:
+            xd = id_guess if lo < id_guess < hi else 0.5 * (lo + hi)
+            for _ in range(FW_ITERATIONS):
+                inv_den = 1.0 / (psi - a * xd)
+                iqx = t_abs * inv_den / k
+                fl = ld * xd + psi
+                h = fl * fl + (lq * iqx) ** 2 - lam2
+                if h > 0.0:
+                    hi = xd
+                else:
+                    lo = xd
+                dh = 2.0 * ld * fl + 2.0 * lq * lq * iqx * iqx * a * inv_den
+                xn = xd - h / dh if dh > 0.0 else 0.5 * (lo + hi)
+                if not lo < xn < hi:
+                    xn = 0.5 * (lo + hi)
+                done = abs(xn - xd) < FW_TOLERANCE_A
+                xd = xn
+                if done:
+                    break
+            i_d = xd
         i_q = t_abs / (k * (psi - a * i_d))
         if i_d * i_d + i_q * i_q > imax * imax:
             i_q = math.sqrt(max(imax * imax - i_d * i_d, 0.0))
@@ -313,7 +358,7 @@ def current_references(t_cmd: float, we: float, udc: float, p: Any) -> tuple[flo
     return i_d, i_q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def rotor_speed(x: Any, u: Any, p: Any) -> float:  # pragma: no cover - compiled
     """w_m [rad/s]: the state in free mode, the imposed input otherwise."""
     if p[P_FREE] > 0.5:
@@ -321,21 +366,21 @@ def rotor_speed(x: Any, u: Any, p: Any) -> float:  # pragma: no cover - compiled
     return float(u[U_SPEED] * RPM)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def inverter_voltages(x: Any, u: Any, p: Any, we: float) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
     """(u_d, u_q) applied and (u_d*, u_q*) before the voltage limit [V], at w_e [rad/s]."""
     i_d, i_q = x[X_ID], x[X_IQ]
     uds = p[P_KPD] * (x[X_IDREF] - i_d) + x[X_ZD] - we * p[P_LQ] * i_q  # decoupling of (6)
     uqs = p[P_KPQ] * (x[X_IQREF] - i_q) + x[X_ZQ] + we * (p[P_LD] * i_d + p[P_PSI])
-    umax = max(u[U_VDC], 0.0) / SQRT3  # SVPWM linear range, peak phase voltage
-    mag = math.sqrt(uds * uds + uqs * uqs)
-    if mag > umax:
-        s = umax / mag
+    umax = max(u[U_VDC], 0.0) * INV_SQRT3  # SVPWM linear range, peak phase voltage
+    mag2 = uds * uds + uqs * uqs
+    if mag2 > umax * umax:
+        s = umax / math.sqrt(mag2)
         return uds * s, uqs * s, uds, uqs
     return uds, uqs, uds, uqs
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover - compiled
     """dx/dt in place: eq 6 electrical and mechanical parts, reference filter, current PI loops."""
     wm = rotor_speed(x, u, p)
@@ -344,33 +389,36 @@ def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover 
         dx[i] = 0.0
     if u[U_ENABLE] < 0.5:
         if free:
-            dx[X_WM] = (-u[U_LOAD] - p[P_B] * wm) / p[P_J]
+            dx[X_WM] = (-u[U_LOAD] - p[P_B] * wm) * p[P_INV_J]
         return
     we = p[P_POLE_PAIRS] * wm  # (6) w_e = p w_m
     tav = x[X_TAVAIL]
     t_cmd = min(max(u[U_TORQUE_REQ], -tav), tav)
-    dx[X_TF] = (t_cmd - x[X_TF]) / p[P_TAU]
+    dx[X_TF] = (t_cmd - x[X_TF]) * p[P_INV_TAU]
     ud, uq, uds, uqs = inverter_voltages(x, u, p, we)
     i_d, i_q = x[X_ID], x[X_IQ]
     ld, lq, psi = p[P_LD], p[P_LQ], p[P_PSI]
-    dx[X_ID] = (ud - p[P_R] * i_d + we * lq * i_q) / ld  # (6) d-axis voltage
-    dx[X_IQ] = (uq - p[P_R] * i_q - we * (ld * i_d + psi)) / lq  # (6) q-axis voltage
-    dx[X_ZD] = p[P_KI] * (x[X_IDREF] - i_d) + p[P_KAW] * (ud - uds)
-    dx[X_ZQ] = p[P_KI] * (x[X_IQREF] - i_q) + p[P_KAW] * (uq - uqs)
+    dx[X_ID] = (ud - p[P_R] * i_d + we * lq * i_q) * p[P_INV_LD]  # (6) d-axis voltage
+    dx[X_IQ] = (uq - p[P_R] * i_q - we * (ld * i_d + psi)) * p[P_INV_LQ]  # (6) q-axis voltage
+    dx[X_ZD] = p[P_KID] * (x[X_IDREF] - i_d) + p[P_KAW] * (ud - uds)  # back-calculation anti-windup
+    dx[X_ZQ] = p[P_KIQ] * (x[X_IQREF] - i_q) + p[P_KAW] * (uq - uqs)
     if free:
         torque = 1.5 * p[P_POLE_PAIRS] * (psi * i_q + (ld - lq) * i_d * i_q)  # (6) torque
-        dx[X_WM] = (torque - u[U_LOAD] - p[P_B] * wm) / p[P_J]  # (6) M_m - M_load - M_f = J dw/dt
+        dx[X_WM] = (torque - u[U_LOAD] - p[P_B] * wm) * p[P_INV_J]  # (6) M_m - M_load - M_f = J dw/dt
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - compiled
-    """After each substep: the inverter's sampled reference task (limit, MTPA/FW) and the enable."""
+    """After each substep ending at t [s]: the enable, and when due the inverter's reference task.
+
+    The reference task (torque limit, available torque, MTPA / field-weakening references) runs
+    every ``reference_period_s`` of simulated time, at the first substep end at or after its
+    sample time ``X_TNEXT``; a jump of t backwards (a new run) or forwards resynchronises it.
+    """
     wm = rotor_speed(x, u, p)
     x[X_WM] = wm
-    udc = u[U_VDC]
-    tav = torque_available(wm, udc, p)
-    x[X_TAVAIL] = tav
-    if u[U_ENABLE] < 0.5:
+    enabled = u[U_ENABLE] >= 0.5
+    if not enabled:
         x[X_ID] = 0.0
         x[X_IQ] = 0.0
         x[X_ZD] = 0.0
@@ -378,15 +426,27 @@ def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - c
         x[X_TF] = 0.0
         x[X_IDREF] = 0.0
         x[X_IQREF] = 0.0
+    ts = p[P_TS]
+    tn = x[X_TNEXT]
+    if tn - 2.0 * ts <= t < tn - 1e-9:
+        return  # not due
+    tn += ts
+    if tn <= t + 1e-9 or tn > t + ts + 1e-9:
+        tn = t + ts
+    x[X_TNEXT] = tn
+    udc = u[U_VDC]
+    tav = torque_available(wm, udc, p)
+    x[X_TAVAIL] = tav
+    if not enabled:
         return
     tf = min(max(x[X_TF], -tav), tav)
     x[X_TF] = tf
-    i_d, i_q = current_references(tf, p[P_POLE_PAIRS] * wm, udc, p)
+    i_d, i_q = current_references(tf, p[P_POLE_PAIRS] * wm, udc, p, x[X_IDREF], x[X_IQREF])
     x[X_IDREF] = i_d
     x[X_IQREF] = i_q
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cover - compiled
     """Outputs in place (see ``Y_*``)."""
     wm = rotor_speed(x, u, p)
@@ -408,7 +468,7 @@ def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cov
     y[Y_TORQUE_REFERENCE] = x[X_TF]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
     """n substeps of h [s]: one ODE3 step of :func:`rhs`, then :func:`post_step`; returns the end time.
 
@@ -455,7 +515,9 @@ OUTPUT_INDEX = {
     "copper_loss_w": Y_COPPER_LOSS,
     "torque_reference_nm": Y_TORQUE_REFERENCE,
 }
-STATE_NAMES = ("i_d", "i_q", "z_d", "z_q", "torque_filter", "omega_m", "i_d_ref", "i_q_ref", "torque_available")
+STATE_NAMES = (
+    "i_d", "i_q", "z_d", "z_q", "torque_filter", "omega_m", "i_d_ref", "i_q_ref", "torque_available", "t_next_sample",
+)
 
 
 class ISG(Model):

@@ -22,13 +22,13 @@
 #   Electrical time constants L_d/R = 17 ms, L_q/R = 41 ms; copper loss at i_max 1.9 kW.
 #
 # Inverter: the paper's ISG uses direct torque control (DTC). Its inner torque/flux loop settles in
-# 1-2 ms, like the current loops here (bandwidth 2500 rad/s: 90 % in 0.9 ms), so the ~25 ms the
+# 1-2 ms, like the current loops here (90 % of a current step in 0.7 ms), so the ~25 ms the
 # paper reports is the torque command path, not the machine. The paper does not say which part;
 # we model it as a first-order torque-reference filter in the inverter, the same structure as
 # seed 004's servomotor ("the output torque is assumed to track the torque reference demand Tr
 # with time constant Tc", Tc = 0.02 x 2/1.5 = 26.7 ms), with tau chosen so the response time,
 # defined as the time from the step command to 90 % of the step (t90), is 25 ms:
-#   t90 = 2.303 tau + ~0.4 ms (current loop)  ->  tau = 10.7 ms.
+#   t90 = 2.303 tau (the current loop adds < 0.1 ms)  ->  tau = 10.9 ms: 25.06 ms measured.
 # The DTC switching itself (hysteresis, voltage vectors, torque ripple) is replaced by its average:
 # the mean torque follows the reference through MTPA/field-weakening current references, which
 # is what DTC with an MTPA flux reference converges to; a 10 ms CAN VCU does not see the ripple.
@@ -78,15 +78,19 @@ voltage_margin:
 current_loop_bandwidth_rad_s:
   value: 2500.0
   unit: "rad/s"
-  source: "chosen: PI with pole-zero cancellation (K_p = w_c L, K_i = w_c R), closed loop 1/(1 + s/w_c), 90 % in 0.9 ms: the ~1 ms of a bare current loop; x substep_s = 0.05"
+  source: "chosen: K_p = w_c L; with current_loop_integral_rad_s the closed-loop poles are -690 and -1810 rad/s, 90 % of a current step in 0.7 ms (the ~1 ms of a bare current loop); x substep_s = 0.05"
+current_loop_integral_rad_s:
+  value: 500.0
+  unit: "rad/s"
+  source: "chosen: K_i = w_i K_p (PI zero at 500 rad/s). Not the pole-zero cancellation K_i = w_c R: that leaves the plant pole R/L (17-41 ms) in the disturbance path, so after a voltage saturation the torque would creep back over ~0.1 s; here every mode decays in < 1.5 ms. Current overshoot 12 % to a reference step, none seen through the 10.9 ms reference filter"
 antiwindup_gain_per_s:
   value: 2500.0
   unit: "1/s"
   source: "chosen: back-calculation gain = current-loop bandwidth (tracking time 0.4 ms)"
 torque_filter_tau_s:
-  value: 0.0107
+  value: 0.0109
   unit: "s"
-  source: "chosen: matches the 25 ms torque response of seed 000 sec. 3.2 fig 3, as t90 = 2.303 tau + 0.4 ms; same mechanism as seed 004's torque time constant Tc"
+  source: "chosen: matches the 25 ms torque response of seed 000 sec. 3.2 fig 3, as t90 = 2.303 tau = 25.1 ms (command to 90 % of the step); same mechanism as seed 004's torque time constant Tc"
 peak_torque_nm:
   value: 180.0
   unit: "Nm"
@@ -111,6 +115,10 @@ initial_speed_rpm:
   value: 0.0
   unit: "r/min"
   source: "chosen: rotor at rest at reset (speed_mode free)"
+reference_period_s:
+  value: 1.0e-4
+  unit: "s"
+  source: "chosen: the inverter's reference task (torque limit, MTPA / field weakening) runs once per 10 kHz PWM period, a usual automotive inverter rate; the 0.1 ms hold is 1/250 of the 25 ms response"
 substep_s:
   value: 2.0e-5
   unit: "s"
