@@ -285,6 +285,28 @@ def test_compiled_loop_is_ode3_then_post_step() -> None:
     assert np.array_equal(x1, x2)
 
 
+def test_reference_task_is_sampled_at_10_khz() -> None:
+    """Current references change only once per reference_period_s, whatever t the caller starts at."""
+    for t0 in (0.0, 12.345):
+        m = make(1000.0, 100.0)
+        h = m.substep_s
+        refs = []
+        for k in range(200):
+            m.step(t0 + k * h, h)
+            refs.append(m.x[isg.X_IQREF])
+        changes = np.flatnonzero(np.diff(refs)) + 1
+        assert len(changes) > 30  # the torque reference is ramping all the time
+        assert np.all(np.diff(changes) == 5), changes  # 1e-4 s / 2e-5 s
+    # a composite at a finer substep samples on the same 0.1 ms grid
+    x = isg.initial_state(m.p)
+    u = np.array([100.0, 1000.0, 1.0, 300.0, 0.0])
+    refs = []
+    for k in range(100):
+        isg.advance(k * 1e-5, x, u, m.p, 1e-5, 1, m._work)
+        refs.append(x[isg.X_IQREF])
+    assert np.all(np.diff(np.flatnonzero(np.diff(refs)) + 1) == 10)
+
+
 def test_interface_names() -> None:
     m = isg.ISG()
     assert set(m.INPUTS) == {"torque_request_nm", "speed_rpm", "enable", "dc_voltage_v", "load_torque_nm"}

@@ -17,10 +17,9 @@ Inverter (averaged: the PWM/switching ripple is not modelled), torque-control mo
    that gives the paper's ~25 ms torque step response (section 3.2; see ``isg.yaml``);
 3. current references: MTPA (i_d < 0 uses the reluctance torque of L_d < L_q), field weakening
    on the constant-torque curve when the MTPA point would need more than the voltage budget;
-4. PI current loops (K_p = w_c L, K_i = w_i K_p; ``current_loop_bandwidth_rad_s``,
-   ``current_loop_integral_rad_s``) with
-   cross-coupling and back-EMF decoupling, voltage limit |u| <= u_dc/sqrt(3) by scaling, and
-   back-calculation anti-windup.
+4. PI current loops, K_p = w_c L and K_i = w_i K_p (``current_loop_bandwidth_rad_s``,
+   ``current_loop_integral_rad_s``), with cross-coupling and back-EMF decoupling, the voltage
+   limit |u| <= u_dc/sqrt(3) by scaling the vector, and back-calculation anti-windup.
 
 Stages 1 and 3 are the inverter's sampled reference task: :func:`post_step` runs them every
 ``reference_period_s`` (10 kHz, the PWM rate) of simulated time and holds the result in state
@@ -34,7 +33,8 @@ line back-EMF stays below u_dc, i.e. up to ``u_dc / (sqrt(3) Psi_m p)`` rad/s me
 Units: SI inside (A, V, Wb, H, rad/s, N m, W); ports in Nm, r/min, V, A, W.
 DC-side power is 3/2 (u_d i_d + u_q i_q): the inverter is ideal, as in seed 001 sec. 2.2.2.
 Kernels compile with ``error_model="numpy"`` (no zero-division checks: every divisor is a
-parameter that :func:`pack` keeps > 0, or guarded); it halves the cost of a substep.
+parameter that :func:`pack` keeps > 0, or guarded), ~30 % cheaper; the small helpers are
+``inline="always"`` so the cached kernels do not call them out of line.
 """
 
 from __future__ import annotations
@@ -359,6 +359,13 @@ def current_references(
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def air_gap_torque(x: Any, p: Any) -> float:  # pragma: no cover - compiled
+    """Eq 6 torque M_m = 3p/2 (psi_m i_q + (L_d - L_q) i_d i_q) [N m] of state x (for the driveline)."""
+    i_d, i_q = x[X_ID], x[X_IQ]
+    return float(1.5 * p[P_POLE_PAIRS] * (p[P_PSI] * i_q + (p[P_LD] - p[P_LQ]) * i_d * i_q))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def rotor_speed(x: Any, u: Any, p: Any) -> float:  # pragma: no cover - compiled
     """w_m [rad/s]: the state in free mode, the imposed input otherwise."""
     if p[P_FREE] > 0.5:
@@ -403,7 +410,7 @@ def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover 
     dx[X_ZD] = p[P_KID] * (x[X_IDREF] - i_d) + p[P_KAW] * (ud - uds)  # back-calculation anti-windup
     dx[X_ZQ] = p[P_KIQ] * (x[X_IQREF] - i_q) + p[P_KAW] * (uq - uqs)
     if free:
-        torque = 1.5 * p[P_POLE_PAIRS] * (psi * i_q + (ld - lq) * i_d * i_q)  # (6) torque
+        torque = air_gap_torque(x, p)  # (6) torque
         dx[X_WM] = (torque - u[U_LOAD] - p[P_B] * wm) * p[P_INV_J]  # (6) M_m - M_load - M_f = J dw/dt
 
 
@@ -451,7 +458,7 @@ def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cov
     """Outputs in place (see ``Y_*``)."""
     wm = rotor_speed(x, u, p)
     i_d, i_q = x[X_ID], x[X_IQ]
-    torque = 1.5 * p[P_POLE_PAIRS] * (p[P_PSI] * i_q + (p[P_LD] - p[P_LQ]) * i_d * i_q)  # (6)
+    torque = air_gap_torque(x, p)  # (6)
     ud = 0.0
     uq = 0.0
     if u[U_ENABLE] >= 0.5:
