@@ -220,8 +220,19 @@ def derivs(t: float, x: FloatArray, p: FloatArray, duty: float, enable: float, v
 
 
 @kernel
-def post(t: float, x: FloatArray, p: FloatArray, duty: float) -> None:
-    """After each substep (t = its end time): PWM duty latch, ball end stops, flux >= 0."""
+def ball_force(x: FloatArray, p: FloatArray, ps: float) -> float:
+    """(8) net force on the ball at rest (no damping), opening positive [N]; ps [Pa]."""
+    return float(magnetic_force(x[X_PHI], p) + p[P_A0] * ps - p[P_KS] * (x[X_XS] + p[P_XS0]))
+
+
+@kernel
+def post(t: float, x: FloatArray, p: FloatArray, duty: float, ps: float) -> None:
+    """After each substep (t = its end time): PWM duty latch, ball end stops, flux >= 0.
+
+    On a seat the ball rebounds with ``restitution`` x its impact speed, unless the force pressing
+    it onto the seat would bring it back within two substeps: then it stays (a rebound the substep
+    cannot resolve would chatter forever at the a h speed scale).
+    """
     k = math.floor(t * p[P_PWM_F])
     if k != x[X_PWM_K]:
         x[X_PWM_K] = k
@@ -229,16 +240,20 @@ def post(t: float, x: FloatArray, p: FloatArray, duty: float) -> None:
     if p[P_MODE] == MODE_AVERAGED:
         x[X_AVG] = min(1.0, max(0.0, x[X_AVG]))
         return
+    if x[X_PHI] < 0.0:
+        x[X_PHI] = 0.0
     if x[X_XS] < 0.0:
         x[X_XS] = 0.0
         if x[X_VS] < 0.0:
-            x[X_VS] = -p[P_REST] * x[X_VS]
+            v = -p[P_REST] * x[X_VS]
+            push = -ball_force(x, p, ps)  # onto the supply seat
+            x[X_VS] = 0.0 if push > 0.0 and v * p[P_MS] < push * p[P_H] else v
     elif x[X_XS] > p[P_XMAX]:
         x[X_XS] = p[P_XMAX]
         if x[X_VS] > 0.0:
-            x[X_VS] = -p[P_REST] * x[X_VS]
-    if x[X_PHI] < 0.0:
-        x[X_PHI] = 0.0
+            v = -p[P_REST] * x[X_VS]
+            push = ball_force(x, p, ps)  # onto the recycle seat
+            x[X_VS] = 0.0 if push > 0.0 and -v * p[P_MS] < push * p[P_H] else v
 
 
 @kernel
@@ -250,7 +265,7 @@ def rhs(t: float, x: FloatArray, u: FloatArray, p: FloatArray, dx: FloatArray) -
 
 @kernel
 def post_step(t: float, x: FloatArray, u: FloatArray, p: FloatArray) -> None:
-    post(t, x, p, 0.01 * u[U_DUTY_PCT])
+    post(t, x, p, 0.01 * u[U_DUTY_PCT], PA_PER_BAR * u[U_SUPPLY_PRESSURE_BAR])
 
 
 @kernel

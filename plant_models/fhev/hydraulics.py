@@ -97,7 +97,7 @@ def rhs(t: float, x: FloatArray, u: FloatArray, p: FloatArray, dx: FloatArray) -
 @kernel
 def post_step(t: float, x: FloatArray, u: FloatArray, p: FloatArray) -> None:
     """PWM latch, ball end stops, flux >= 0; cavitation clamp, piston end stops."""
-    hsv_post(t, x[:X_CYL], p[:P_CYL], 0.01 * u[U_DUTY_PCT])
+    hsv_post(t, x[:X_CYL], p[:P_CYL], 0.01 * u[U_DUTY_PCT], PA_PER_BAR * u[U_SUPPLY_PRESSURE_BAR])
     cyl_post(x[X_CYL:], p[P_CYL:])
 
 
