@@ -5,7 +5,7 @@
 # accuracy K = T/T_target above 96 % (section 3.2, figs 3-4). It prints NO machine parameter nor
 # the ISG rating (fig 13 "ISG motor characteristics" is a plot without values), so every machine
 # value below is "chosen", for a P2 full-hybrid ISG between engine and DCT of the paper's class
-# (Hyundai/Kia TMED P2 motor: 38 kW / 205 Nm; Ioniq: 32 kW / 170 Nm).
+# (for example the Hyundai/Kia TMED P2 motors, roughly 30-38 kW and 170-205 Nm).
 #
 # Rating (the envelope, shape borrowed from seed 004's motor table: flat to a corner speed, then
 # ~constant power, zero by 6500 r/min):
@@ -28,7 +28,8 @@
 # seed 004's servomotor ("the output torque is assumed to track the torque reference demand Tr
 # with time constant Tc", Tc = 0.02 x 2/1.5 = 26.7 ms), with tau chosen so the response time,
 # defined as the time from the step command to 90 % of the step (t90), is 25 ms:
-#   t90 = 2.303 tau (the current loop adds < 0.1 ms)  ->  tau = 10.9 ms: 25.06 ms measured.
+#   t90 = 2.303 tau (current loop and 10 kHz reference sampling add < 0.1 ms) -> tau = 10.9 ms;
+#   tests/test_fhev_isg.py measures 25.1 ms, below and above base speed, up and down steps.
 # The DTC switching itself (hysteresis, voltage vectors, torque ripple) is replaced by its average:
 # the mean torque follows the reference through MTPA/field-weakening current references, which
 # is what DTC with an MTPA flux reference converges to; a 10 ms CAN VCU does not see the ripple.
