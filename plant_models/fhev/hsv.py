@@ -29,9 +29,14 @@ coil and ball states are then held; the coil current reported is the mean ``U_me
 the ball position ``s x_max``.
 
 Discrete logic is in :func:`post_step` after every substep: duty latch at each PWM period start,
-ball end stops (clamp, velocity reversed by the restitution, zero by default), flux >= 0. Inside
-:func:`rhs`, a ball resting on a stop with the net force pushing it into the stop does not
-accelerate, so the stop is not penetrated within a substep.
+ball end stops (clamp; the velocity reversed by the restitution, zero by default, or zeroed when the
+rebound is too small for the substep to resolve), flux >= 0. Inside :func:`rhs`, a ball resting on
+a stop with the net force pushing it into the stop does not accelerate, so the stop is not
+penetrated within a substep. :func:`advance` runs n x (ODE3 substep + post_step) compiled.
+
+Hot functions are compiled by :func:`kernel` (numba without reference counting, see there). The
+coupled model (:mod:`plant_models.fhev.hydraulics`) calls :func:`derivs`, :func:`port_flows`,
+:func:`post`, :func:`current_output` and :func:`ball_position` with the cylinder pressure.
 
 Units: the input vector ``u`` is in its port units (%, 0/1, V, bar); the packed parameters ``p``
 and the states are SI (Wb, m, m/s).
