@@ -392,7 +392,7 @@ class Rig:
                     else:
                         node.inputs.append((port, rx_for(msg, where).values, ref.signal))
 
-            if role.bus.kernel_filtering and role.rx:
+            if role.bus.kernel_filtering:  # below Python: frames this role does not read never arrive
                 role.bus.set_filters(filters_for(role.rx.keys()))
         self._tx_owner = tx_owner
 

@@ -17,6 +17,11 @@ BUILTIN_MODELS: dict[str, str] = {
     "profile": "rig.nodes:Profile",
     "emfs.fuel_metering": "plant_models.emfs.fuel_metering:FuelMeteringSystem",
     "decu.fuel_flow": "controllers.decu.fuel_flow:FuelFlowController",
+    "fhev.powertrain": "plant_models.fhev.powertrain:Powertrain",
+    "fhev.engine": "plant_models.fhev.engine:Engine",
+    "fhev.isg": "plant_models.fhev.isg:ISG",
+    "fhev.hydraulics": "plant_models.fhev.hydraulics:ClutchHydraulics",
+    "fhev.driveline": "plant_models.fhev.driveline:Driveline",
 }
 
 ENTRY_POINT_GROUP = "rig.models"

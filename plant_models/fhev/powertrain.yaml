@@ -1,0 +1,19 @@
+# FHEV powertrain plant (seed 000 Fig 9): how the components are coupled. Each component's own
+# parameters are in engine.yaml, isg.yaml, hsv.yaml + clutch_actuator.yaml (hydraulics) and
+# driveline.yaml; override them from a rig config with prefixed names (engine.displacement_l: 1.6).
+coupling_step_s:
+  value: 1.0e-4
+  unit: "s"
+  source: "chosen: the driveline's substep; the explicit coupling lag (one step) is 100x shorter than the clutch lock transient"
+isg_substep_s:
+  value: 1.0e-4
+  unit: "s"
+  source: "chosen for real time: the ISG's fastest modes (2500-2720 rad/s) give h|lambda| = 0.27 at 1e-4 s, well inside ODE3's stability bound 2.51; torque within 0.003 Nm of the 2e-5 s default of isg.yaml"
+hydraulics_substep_s:
+  value: 2.0e-5
+  unit: "s"
+  source: "chosen for real time: hsv.yaml reports opening/closing times within 0.01 ms at 2e-5 s; cylinder pressure within 0.05 % of the 1e-5 s default over a 60 % duty fill"
+engine_substep_s:
+  value: 5.0e-4
+  unit: "s"
+  source: "chosen for real time: the engine's fastest modes are its combustion-delay lags (tau_d/2 = 30/n s = 37 ms at 800 r/min) and the manifold filling (~0.1 s): h|lambda| <= 0.03 at 5e-4 s; advanced every 5 coupling steps with the driveline speed of that instant"
