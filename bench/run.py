@@ -15,6 +15,7 @@ for p in (HERE, HERE.parent):
         sys.path.insert(0, str(p))
 
 import bench_codec  # noqa: E402
+import bench_fhev  # noqa: E402
 import bench_log  # noqa: E402
 import bench_loop  # noqa: E402
 
@@ -22,7 +23,8 @@ import bench_loop  # noqa: E402
 def main() -> None:
     quick = "--quick" in sys.argv
     for title, module in (("codec vs cantools (strict)", bench_codec), ("MCAP logging", bench_log),
-                          ("loop lateness at 1 kHz (wall clock)", bench_loop)):
+                          ("loop lateness at 1 kHz (wall clock)", bench_loop),
+                          ("FHEV plant speed and start-up", bench_fhev)):
         print(f"\n== {title}")
         print(bench_loop.format_rows(module.run(quick=quick)), flush=True)
 

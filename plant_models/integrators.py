@@ -23,7 +23,7 @@ Why numba: a pure-Python ODE3 step of an 8-state model costs ~15 us; the FHEV an
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, TypeVar, cast, overload
 
 import numpy as np
 from numba import njit
@@ -31,6 +31,27 @@ from numpy.typing import NDArray
 
 FloatArray = NDArray[np.float64]
 Kernel = Callable[[float, FloatArray, FloatArray, FloatArray, FloatArray], None]
+_F = TypeVar("_F", bound=Callable[..., Any])
+
+
+@overload
+def kernel(fn: _F) -> _F: ...
+@overload
+def kernel(fn: None = None, **options: Any) -> Callable[[_F], _F]: ...
+def kernel(fn: _F | None = None, **options: Any) -> Any:
+    """``njit(cache=True)`` without numba's reference counting (``_nrt=False``), for hot functions.
+
+    With NRT, every call of a compiled function that takes arrays and branches keeps an atomic
+    incref/decref pair per array argument that numba's pruning does not remove: ~25 ns per call,
+    10x the arithmetic of these kernels (measured on the clutch hydraulics: 2.4 us a substep with,
+    0.14 us without). Functions compiled so must not allocate arrays (``initial_state`` functions
+    keep plain ``njit``); their callers may. ``@kernel`` or ``@kernel(error_model="numpy")``.
+    """
+
+    def wrap(f: _F) -> _F:
+        return cast(_F, cast(Any, njit)(cache=True, _nrt=False, **options)(f))
+
+    return wrap(fn) if fn is not None else wrap
 
 
 def workspace(nx: int) -> FloatArray:

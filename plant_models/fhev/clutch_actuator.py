@@ -35,8 +35,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR, kernel, ode3_inline, orifice_flow
-from plant_models.integrators import FloatArray, workspace
+from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR, ode3_inline, orifice_flow
+from plant_models.integrators import FloatArray, kernel, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 

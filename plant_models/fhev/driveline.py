@@ -76,7 +76,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, workspace
+from plant_models.integrators import FloatArray, kernel, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 
@@ -235,7 +235,7 @@ def pack(params: Params) -> FloatArray:
     return p
 
 
-@njit(cache=True)
+@kernel
 def overall_ratio(p: Any, gear: int) -> float:  # pragma: no cover - compiled
     """i_DCT i_a of an engaged gear; 0 in neutral or for an unknown gear."""
     if gear < 1 or gear > int(p[P_NGEARS]):
@@ -243,7 +243,7 @@ def overall_ratio(p: Any, gear: int) -> float:  # pragma: no cover - compiled
     return float(p[P_RATIO + gear - 1] * p[P_IA])
 
 
-@njit(cache=True)
+@kernel
 def road_load(ww: float, u: Any, p: Any) -> tuple[float, float]:  # pragma: no cover - compiled
     """(T_L [Nm at the wheels], F [N]) of seed 001 eqs 94-99 at wheel speed ww [rad/s]."""
     rw = p[P_RW]
@@ -265,7 +265,7 @@ def road_load(ww: float, u: Any, p: Any) -> tuple[float, float]:  # pragma: no c
     return tl, tl / rw
 
 
-@njit(cache=True)
+@kernel
 def dynamics(
     we: float, wm: float, ww: float, locked: bool, direction: float, gear: int, u: Any, p: Any
 ) -> tuple[float, float, float, float, float, float, float, float, float]:  # pragma: no cover - compiled
@@ -316,7 +316,7 @@ def dynamics(
     return dwe, dwm, dww, tc, ts, tw, tl, f, eta
 
 
-@njit(cache=True)
+@kernel
 def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover - compiled
     """dx/dt in place; t [s], x states ``X_*``, u inputs ``U_*``, p from :func:`pack`."""
     we = x[X_ENGINE_SPEED]
@@ -348,7 +348,7 @@ def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover 
     dx[X_UNLOCK_EVENTS] = 0.0
 
 
-@njit(cache=True)
+@kernel
 def kinetic_energy(x: Any, p: Any) -> float:  # pragma: no cover - compiled
     """Kinetic energy of engine, ISG side and vehicle [J]."""
     return float(
@@ -358,7 +358,7 @@ def kinetic_energy(x: Any, p: Any) -> float:  # pragma: no cover - compiled
     )
 
 
-@njit(cache=True)
+@kernel
 def required_clutch_torque(x: Any, u: Any, p: Any) -> float:  # pragma: no cover - compiled
     """T_req [Nm]: the torque the clutch would carry locked at the ISG speed (eq 93 generalised)."""
     return dynamics(
@@ -366,7 +366,7 @@ def required_clutch_torque(x: Any, u: Any, p: Any) -> float:  # pragma: no cover
     )[3]
 
 
-@njit(cache=True)
+@kernel
 def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - compiled
     """After each substep: gear engagement, projections, engine end stop, clutch lock/unlock."""
     ie = p[P_IE]
@@ -432,7 +432,7 @@ def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - c
         x[X_SLIP_DIR] = 1.0 if treq > 0.0 else -1.0
 
 
-@njit(cache=True)
+@kernel
 def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cover - compiled
     """Outputs ``Y_*`` in place (units in their names)."""
     locked = x[X_LOCKED] > 0.5
@@ -476,7 +476,7 @@ def initial_state(p: Any) -> Any:  # pragma: no cover - compiled
     return x
 
 
-@njit(cache=True)
+@kernel
 def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
     """``post_step`` (applies input-driven switches at once), then n x (ODE3 substep + post_step).
 

@@ -63,7 +63,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, workspace
+from plant_models.integrators import FloatArray, kernel, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 
@@ -239,7 +239,7 @@ def pack(params: Params) -> FloatArray:
     return p
 
 
-@njit(cache=True)
+@kernel
 def throttle_flow(alpha_deg: float, pm: float, p: Any) -> float:  # pragma: no cover - compiled
     """(1) air mass flow past the throttle plate m_at [kg/s] at plate angle [deg] and P_m [Pa]."""
     pr = pm / p[P_PAM]
@@ -256,13 +256,13 @@ def throttle_flow(alpha_deg: float, pm: float, p: Any) -> float:  # pragma: no c
     return float(p[P_THR_K] * b1 * b2 + p[P_MAT0] * b2 / p[P_B2_CRIT])
 
 
-@njit(cache=True)
+@kernel
 def port_air_flow(pm: float, n_rpm: float, p: Any) -> float:  # pragma: no cover - compiled
     """(2) air mass flow into the cylinders m_ap [kg/s] (Hendricks: P_m eta_c = S_i P_m - y_i)."""
     return float(max(n_rpm * p[P_VE] * (p[P_SI] * pm - p[P_YI]) / (120.0 * p[P_R] * p[P_TM]), 0.0))
 
 
-@njit(cache=True)
+@kernel
 def efficiency_charge(pm: float, lam: float, n_rpm: float, p: Any) -> float:  # pragma: no cover - compiled
     """eta(P_m) eta(lambda, n) of (5): the factors set by the charge at the intake valve [-]."""
     pb = pm * 1e-5
@@ -271,7 +271,7 @@ def efficiency_charge(pm: float, lam: float, n_rpm: float, p: Any) -> float:  # 
     return float(max(e_p, 0.0) * max(e_l, 0.0))
 
 
-@njit(cache=True)
+@kernel
 def efficiency_firing(n_rpm: float, theta_deg: float, p: Any) -> float:  # pragma: no cover - compiled
     """eta(n) eta(theta, n) of (5): the factors set at firing [-]."""
     e_n = p[P_ETA_I0] - p[P_ETA_IN] * math.exp(-n_rpm / p[P_N0])
@@ -280,7 +280,7 @@ def efficiency_firing(n_rpm: float, theta_deg: float, p: Any) -> float:  # pragm
     return float(max(e_n, 0.0) * max(e_t, 0.0))
 
 
-@njit(cache=True)
+@kernel
 def drag_torques(n_rpm: float, pm: float, m_ap: float, p: Any) -> tuple[float, float]:  # pragma: no cover - compiled
     """(friction, pumping) torques [Nm]: seed 002 eq 8 FMEP and the manifold-to-exhaust pumping loop."""
     nk = n_rpm * 1e-3
@@ -291,7 +291,7 @@ def drag_torques(n_rpm: float, pm: float, m_ap: float, p: Any) -> tuple[float, f
     return float(fmep * k), float(max(p_exh - pm, 0.0) * k)
 
 
-@njit(cache=True)
+@kernel
 def speed_radps(x: Any, u: Any, p: Any) -> float:  # pragma: no cover - compiled
     """Crank speed w [rad/s]: the state in free mode, the input in imposed mode (>= 0)."""
     if p[P_FREE] > 0.5:
@@ -299,7 +299,7 @@ def speed_radps(x: Any, u: Any, p: Any) -> float:  # pragma: no cover - compiled
     return float(max(u[U_SPEED_RPM], 0.0) / RPM)
 
 
-@njit(cache=True)
+@kernel
 def core(x: Any, u: Any, p: Any) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:  # pragma: no cover - compiled
     """All algebraic quantities at (x, u).
 
@@ -329,7 +329,7 @@ def core(x: Any, u: Any, p: Any) -> tuple[float, float, float, float, float, flo
     return w, m_at, m_ap, m_fi, m_f, lam, q_in, t_i, t_f, t_p, t_i - t_f - t_p
 
 
-@njit(cache=True)
+@kernel
 def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover - compiled
     """dx/dt in place: (3) manifold, (4) film, (5) combustion delay and crankshaft, ECU film estimate."""
     w, m_at, m_ap, m_fi, _m_f, _lam, q_in, _t_i, _t_f, _t_p, t_e = core(x, u, p)
@@ -350,7 +350,7 @@ def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover 
     dx[X_MFF_ECU] = (p[P_XHAT] * m_fi - x[X_MFF_ECU]) / p[P_TAUHAT]
 
 
-@njit(cache=True)
+@kernel
 def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - compiled
     """After each substep: P_m within (0, P_am], film and lag states >= 0, w >= 0 (imposed: w = input)."""
     x[X_PM] = min(max(x[X_PM], 1.0), p[P_PAM])
@@ -368,7 +368,7 @@ def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - c
         x[X_QB2] = q_in
 
 
-@njit(cache=True)
+@kernel
 def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cover - compiled
     """Outputs ``Y_*`` in place (units in their names)."""
     w, m_at, m_ap, m_fi, m_f, lam, _q, t_i, t_f, t_p, t_e = core(x, u, p)
@@ -395,7 +395,7 @@ def initial_state(p: Any) -> Any:  # pragma: no cover - compiled
     return x
 
 
-@njit(cache=True)
+@kernel
 def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
     """``post_step`` (applies the imposed speed at once), then n x (ODE3 substep + post_step).
 

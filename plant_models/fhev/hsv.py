@@ -45,31 +45,17 @@ and the states are SI (Wb, m, m/s).
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar, TypeVar, cast
+from typing import Any, ClassVar
 
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, ode3_advance, workspace
+from plant_models.integrators import FloatArray, kernel, ode3_advance, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
-
-_F = TypeVar("_F", bound=Callable[..., Any])
-
-
-def kernel(fn: _F) -> _F:
-    """``njit(cache=True)`` without numba's reference counting (``_nrt=False``), for hot functions.
-
-    With NRT, every call of a compiled function that takes arrays and branches keeps an atomic
-    incref/decref pair per array argument that numba's pruning does not remove: ~25 ns per call,
-    10x the arithmetic of these kernels (measured: coupled substep 2.4 us with, 0.14 us without).
-    Functions decorated so must not allocate arrays (none here do); callers may use NRT.
-    """
-    return cast(_F, cast(Any, njit)(cache=True, _nrt=False)(fn))
-
 
 MU0 = 4.0e-7 * math.pi  # vacuum permeability [H/m]
 PA_PER_BAR = 1.0e5

@@ -31,13 +31,13 @@ from plant_models.fhev.clutch_actuator import OperatingPoint, contact_force
 from plant_models.fhev.clutch_actuator import derivs as cyl_derivs
 from plant_models.fhev.clutch_actuator import post as cyl_post
 from plant_models.fhev.clutch_actuator import release_flow as cyl_release_flow
-from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR, kernel, ode3_inline
+from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR, ode3_inline
 from plant_models.fhev.hsv import ball_position as hsv_ball_position
 from plant_models.fhev.hsv import current_output as hsv_current
 from plant_models.fhev.hsv import derivs as hsv_derivs
 from plant_models.fhev.hsv import port_flows as hsv_port_flows
 from plant_models.fhev.hsv import post as hsv_post
-from plant_models.integrators import FloatArray, workspace
+from plant_models.integrators import FloatArray, kernel, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port, load_params
 

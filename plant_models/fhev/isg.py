@@ -46,7 +46,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, workspace
+from plant_models.integrators import FloatArray, kernel, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 
@@ -224,7 +224,7 @@ def initial_state(p: Any) -> Any:  # pragma: no cover - compiled
     return x
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def envelope_torque(wm_abs: float, p: Any) -> float:  # pragma: no cover - compiled
     """Rated envelope [N m] at |w_m| [rad/s]: T_peak to base speed, T_peak w_base / w above, fade to 0 at w_max."""
     if wm_abs <= p[P_W_BASE]:
@@ -236,7 +236,7 @@ def envelope_torque(wm_abs: float, p: Any) -> float:  # pragma: no cover - compi
     return 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def flux_limit(we_abs: float, udc: float, p: Any) -> float:  # pragma: no cover - compiled
     """Steady-state flux budget [Wb] at |w_e| [rad/s]: (k_v u_dc/sqrt3 - R i_max) / w_e (>= 0)."""
     budget = p[P_KV] * max(udc, 0.0) / SQRT3 - p[P_R] * p[P_IMAX]
@@ -245,7 +245,7 @@ def flux_limit(we_abs: float, udc: float, p: Any) -> float:  # pragma: no cover 
     return float(budget / max(we_abs, 1e-9))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def voltage_limited_torque(lam: float, p: Any) -> float:  # pragma: no cover - compiled
     """Largest |torque| [N m] inside the current circle i_max and the flux ellipse |psi| <= lam [Wb]."""
     if lam <= 0.0:
@@ -271,7 +271,7 @@ def voltage_limited_torque(lam: float, p: Any) -> float:  # pragma: no cover - c
     return float(1.5 * p[P_POLE_PAIRS] * i_q * (psi + (ld - lq) * i_d))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def torque_available(wm: float, udc: float, p: Any) -> float:  # pragma: no cover - compiled
     """|torque| [N m] the ISG can give at rotor speed w_m [rad/s] and DC voltage u_dc [V]."""
     wm_abs = abs(wm)
@@ -279,7 +279,7 @@ def torque_available(wm: float, udc: float, p: Any) -> float:  # pragma: no cove
     return max(0.0, min(envelope_torque(wm_abs, p), voltage_limited_torque(lam, p)))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def mtpa_currents(t_abs: float, p: Any, iq_guess: float) -> tuple[float, float]:  # pragma: no cover - compiled
     """MTPA (i_d <= 0, i_q >= 0) [A] for |torque| t_abs [N m]: Newton on i_q along the MTPA curve.
 
@@ -306,7 +306,7 @@ def mtpa_currents(t_abs: float, p: Any, iq_guess: float) -> tuple[float, float]:
     return -2.0 * a * iq * iq / (psi + q), iq
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def current_references(
     t_cmd: float, we: float, udc: float, p: Any, id_guess: float, iq_guess: float
 ) -> tuple[float, float]:  # pragma: no cover - compiled
@@ -358,14 +358,14 @@ def current_references(
     return i_d, i_q
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def air_gap_torque(x: Any, p: Any) -> float:  # pragma: no cover - compiled
     """Eq 6 torque M_m = 3p/2 (psi_m i_q + (L_d - L_q) i_d i_q) [N m] of state x (for the driveline)."""
     i_d, i_q = x[X_ID], x[X_IQ]
     return float(1.5 * p[P_POLE_PAIRS] * (p[P_PSI] * i_q + (p[P_LD] - p[P_LQ]) * i_d * i_q))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def rotor_speed(x: Any, u: Any, p: Any) -> float:  # pragma: no cover - compiled
     """w_m [rad/s]: the state in free mode, the imposed input otherwise."""
     if p[P_FREE] > 0.5:
@@ -373,7 +373,7 @@ def rotor_speed(x: Any, u: Any, p: Any) -> float:  # pragma: no cover - compiled
     return float(u[U_SPEED] * RPM)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(error_model="numpy", inline="always")
 def inverter_voltages(x: Any, u: Any, p: Any, we: float) -> tuple[float, float, float, float]:  # pragma: no cover - compiled
     """(u_d, u_q) applied and (u_d*, u_q*) before the voltage limit [V], at w_e [rad/s]."""
     i_d, i_q = x[X_ID], x[X_IQ]
@@ -387,7 +387,7 @@ def inverter_voltages(x: Any, u: Any, p: Any, we: float) -> tuple[float, float, 
     return uds, uqs, uds, uqs
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover - compiled
     """dx/dt in place: eq 6 electrical and mechanical parts, reference filter, current PI loops."""
     wm = rotor_speed(x, u, p)
@@ -414,7 +414,7 @@ def rhs(t: float, x: Any, u: Any, p: Any, dx: Any) -> None:  # pragma: no cover 
         dx[X_WM] = (torque - u[U_LOAD] - p[P_B] * wm) * p[P_INV_J]  # (6) M_m - M_load - M_f = J dw/dt
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - compiled
     """After each substep ending at t [s]: the enable, and when due the inverter's reference task.
 
@@ -453,7 +453,7 @@ def post_step(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - c
     x[X_IQREF] = i_q
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cover - compiled
     """Outputs in place (see ``Y_*``)."""
     wm = rotor_speed(x, u, p)
@@ -475,7 +475,7 @@ def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cov
     y[Y_TORQUE_REFERENCE] = x[X_TF]
 
 
-@njit(cache=True, error_model="numpy")
+@kernel(error_model="numpy")
 def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
     """n substeps of h [s]: one ODE3 step of :func:`rhs`, then :func:`post_step`; returns the end time.
 

@@ -29,13 +29,12 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
 from plant_models.fhev import driveline as dl
 from plant_models.fhev import engine as eng
 from plant_models.fhev import hydraulics as hyd
 from plant_models.fhev import isg
-from plant_models.integrators import FloatArray, workspace
+from plant_models.integrators import FloatArray, kernel, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port, load_params
 
@@ -48,7 +47,7 @@ RUNNING_SPEED_RPM = 400.0  # above this, fired, the engine reports Running
 COMPONENTS = ("engine", "isg", "hydraulics", "driveline")
 
 
-@njit(cache=True)
+@kernel
 def couple(t: float, dt: float, hc: float,
            xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
            xi: Any, ui: Any, pi: Any, wi: Any, hi: float, yi: Any,
