@@ -55,13 +55,12 @@ def kernel(fn: _F | None = None, **options: Any) -> Any:
 
 
 def workspace(nx: int) -> FloatArray:
-    """Scratch space for :func:`ode3_advance` / :func:`rk4_advance`."""
+    """Scratch space for :func:`ode3_advance` / :data:`ode3_substeps`."""
     return np.zeros((5, nx))
 
 
-@njit(cache=False)  # a kernel argument: numba's on-disk cache of such entries breaks (numba 0.68)
-def ode3_advance(f: Any, t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
-    """n Bogacki-Shampine 3rd-order steps of h; x updated in place; returns the end time."""
+def _ode3_substeps(f: Any, post: Any, t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
+    """n x (one Bogacki-Shampine step of h, then ``post(t, x, u, p)``); returns the end time."""
     k1 = w[0]
     k2 = w[1]
     k3 = w[2]
@@ -78,30 +77,23 @@ def ode3_advance(f: Any, t: float, x: Any, u: Any, p: Any, h: float, n: int, w: 
         for i in range(nx):
             x[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
         t += h
+        post(t, x, u, p)
     return t
 
 
-@njit(cache=False)
-def rk4_advance(f: Any, t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
-    """n classical Runge-Kutta 4th-order steps of h; x updated in place; returns the end time."""
-    k1 = w[0]
-    k2 = w[1]
-    k3 = w[2]
-    k4 = w[3]
-    xs = w[4]
-    nx = x.shape[0]
-    for _ in range(n):
-        f(t, x, u, p, k1)
-        for i in range(nx):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        f(t + 0.5 * h, xs, u, p, k2)
-        for i in range(nx):
-            xs[i] = x[i] + 0.5 * h * k2[i]
-        f(t + 0.5 * h, xs, u, p, k3)
-        for i in range(nx):
-            xs[i] = x[i] + h * k3[i]
-        f(t + h, xs, u, p, k4)
-        for i in range(nx):
-            x[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        t += h
-    return t
+#: The ODE3 substep loop for a model's own cached ``advance``: ``ode3_substeps(rhs, post_step, t,
+#: x, u, p, h, n, w)``. Inlined into the caller at numba's IR level, so ``rhs``/``post_step`` are
+#: compile-time constants there and the caller stays cacheable (unlike ``ode3_advance``, which
+#: receives its kernel as a run-time value). Same arithmetic as :func:`ode3_advance`.
+ode3_substeps = njit(inline="always")(_ode3_substeps)
+
+
+@njit(cache=True)
+def _no_post(t: float, x: Any, u: Any, p: Any) -> None:  # pragma: no cover - compiled
+    """No clamps or switches after a substep."""
+
+
+@njit(cache=False)  # a kernel argument: numba's on-disk cache of such entries breaks (numba 0.68)
+def ode3_advance(f: Any, t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
+    """n Bogacki-Shampine 3rd-order steps of h; x updated in place; returns the end time."""
+    return ode3_substeps(f, _no_post, t, x, u, p, h, n, w)

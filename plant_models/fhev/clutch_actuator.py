@@ -35,8 +35,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR, ode3_inline, orifice_flow
-from plant_models.integrators import FloatArray, kernel, workspace
+from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR, orifice_flow
+from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 
@@ -167,10 +167,7 @@ def advance(t: float, x: FloatArray, u: FloatArray, p: FloatArray, h: float, n: 
             w: FloatArray) -> float:  # pragma: no cover - compiled
     """:func:`post_step`, then n x (ODE3 substep of h + :func:`post_step`); returns the end time."""
     post_step(t, x, u, p)
-    for _ in range(n):
-        t = ode3_inline(rhs, t, x, u, p, h, 1, w)
-        post_step(t, x, u, p)
-    return t
+    return ode3_substeps(rhs, post_step, t, x, u, p, h, n, w)
 
 
 def input_mode_code(params: Params) -> float:

@@ -76,7 +76,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, kernel, workspace
+from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 
@@ -480,29 +480,11 @@ def initial_state(p: Any) -> Any:  # pragma: no cover - compiled
 def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
     """``post_step`` (applies input-driven switches at once), then n x (ODE3 substep + post_step).
 
-    The substep is ``plant_models.integrators.ode3_advance``'s Bogacki-Shampine step written out
-    (the test checks it is bit-identical): passing ``rhs`` to ``ode3_advance`` from here would make
-    this function uncacheable (a dispatcher as a global value), and passing the kernels in from
-    Python costs ~15 us of argument typing per call. ``w`` is a :func:`workspace` ``(5, NX)``.
+    ``w`` is a :func:`plant_models.integrators.workspace` ``(5, NX)``; the substeps are
+    :data:`plant_models.integrators.ode3_substeps` (the ODE3 of ``ode3_advance``, inlined).
     """
-    k1 = w[0]
-    k2 = w[1]
-    k3 = w[2]
-    xs = w[3]
     post_step(t, x, u, p)
-    for _ in range(n):
-        rhs(t, x, u, p, k1)
-        for i in range(NX):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        rhs(t + 0.5 * h, xs, u, p, k2)
-        for i in range(NX):
-            xs[i] = x[i] + 0.75 * h * k2[i]
-        rhs(t + 0.75 * h, xs, u, p, k3)
-        for i in range(NX):
-            x[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
-        t += h
-        post_step(t, x, u, p)
-    return t
+    return ode3_substeps(rhs, post_step, t, x, u, p, h, n, w)
 
 
 STATE_NAMES = (

@@ -51,9 +51,8 @@ from pathlib import Path
 from typing import Any, ClassVar
 
 import numpy as np
-from numba import njit
 
-from plant_models.integrators import FloatArray, kernel, ode3_advance, workspace
+from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 
@@ -308,7 +307,6 @@ def outputs(t: float, x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray
 # ode3_advance's own code, inlined at the numba IR level so that the kernel call inside the loops
 # below is static: passing a kernel dispatcher as a value into the cached ode3_advance makes the
 # caller uncacheable and fills ode3_advance's cache index with one entry per kernel.
-ode3_inline = njit(inline="always")(ode3_advance.py_func)
 
 
 @kernel
@@ -316,10 +314,7 @@ def advance(t: float, x: FloatArray, u: FloatArray, p: FloatArray, h: float, n: 
             w: FloatArray) -> float:  # pragma: no cover - compiled
     """:func:`post_step`, then n x (ODE3 substep of h + :func:`post_step`); returns the end time."""
     post_step(t, x, u, p)
-    for _ in range(n):
-        t = ode3_inline(rhs, t, x, u, p, h, 1, w)
-        post_step(t, x, u, p)
-    return t
+    return ode3_substeps(rhs, post_step, t, x, u, p, h, n, w)
 
 
 def mode_code(params: Params) -> float:

@@ -31,13 +31,13 @@ from plant_models.fhev.clutch_actuator import OperatingPoint, contact_force
 from plant_models.fhev.clutch_actuator import derivs as cyl_derivs
 from plant_models.fhev.clutch_actuator import post as cyl_post
 from plant_models.fhev.clutch_actuator import release_flow as cyl_release_flow
-from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR, ode3_inline
+from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR
 from plant_models.fhev.hsv import ball_position as hsv_ball_position
 from plant_models.fhev.hsv import current_output as hsv_current
 from plant_models.fhev.hsv import derivs as hsv_derivs
 from plant_models.fhev.hsv import port_flows as hsv_port_flows
 from plant_models.fhev.hsv import post as hsv_post
-from plant_models.integrators import FloatArray, kernel, workspace
+from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port, load_params
 
@@ -132,10 +132,7 @@ def advance(t: float, x: FloatArray, u: FloatArray, p: FloatArray, h: float, n: 
             w: FloatArray) -> float:  # pragma: no cover - compiled
     """:func:`post_step`, then n x (ODE3 substep of h + :func:`post_step`); returns the end time."""
     post_step(t, x, u, p)
-    for _ in range(n):
-        t = ode3_inline(rhs, t, x, u, p, h, 1, w)
-        post_step(t, x, u, p)
-    return t
+    return ode3_substeps(rhs, post_step, t, x, u, p, h, n, w)
 
 
 def default_params() -> Params:

@@ -46,7 +46,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, kernel, workspace
+from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port
 
@@ -479,28 +479,10 @@ def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cov
 def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
     """n substeps of h [s]: one ODE3 step of :func:`rhs`, then :func:`post_step`; returns the end time.
 
-    The Bogacki-Shampine step of :func:`plant_models.integrators.ode3_advance`, written out here
-    because numba cannot cache a function that passes another compiled function as a value
-    (``ode3_advance(rhs, ...)`` inside a compiled loop would be recompiled at every start).
-    ``w`` is a ``workspace(NX)`` scratch array.
+    ``w`` is a :func:`plant_models.integrators.workspace` ``(5, NX)``; the substeps are
+    :data:`plant_models.integrators.ode3_substeps` (the ODE3 of ``ode3_advance``, inlined).
     """
-    k1 = w[0]
-    k2 = w[1]
-    k3 = w[2]
-    xs = w[3]
-    for _ in range(n):
-        rhs(t, x, u, p, k1)
-        for i in range(NX):
-            xs[i] = x[i] + 0.5 * h * k1[i]
-        rhs(t + 0.5 * h, xs, u, p, k2)
-        for i in range(NX):
-            xs[i] = x[i] + 0.75 * h * k2[i]
-        rhs(t + 0.75 * h, xs, u, p, k3)
-        for i in range(NX):
-            x[i] += h * (2.0 / 9.0 * k1[i] + 1.0 / 3.0 * k2[i] + 4.0 / 9.0 * k3[i])
-        t += h
-        post_step(t, x, u, p)
-    return t
+    return ode3_substeps(rhs, post_step, t, x, u, p, h, n, w)
 
 
 INPUT_INDEX = {
