@@ -249,7 +249,7 @@ def test_substep_is_stable_for_ode3() -> None:
     for speed, torque in ((0.0, 100.0), (1000.0, 100.0), (4000.0, 90.0), (6500.0, 0.0)):
         m = make(speed, torque)
         run(m, 0.1)
-        x0, u = m.x.copy(), m._u.copy()
+        x0, u = m.x.copy(), m.u.copy()
         jac = np.zeros((isg.NX, isg.NX))
         f0, f1 = np.zeros(isg.NX), np.zeros(isg.NX)
         isg.rhs(0.0, x0, u, p, f0)
@@ -273,7 +273,7 @@ def test_compiled_loop_is_ode3_then_post_step() -> None:
     to its on-disk cache index, which numba cannot load back in another process.
     """
     m = make(3500.0, 80.0)
-    p, u = m.p, m._u.copy()
+    p, u = m.p, m.u.copy()
     x1 = isg.initial_state(p)
     x2 = x1.copy()
     h = p[isg.P_SUBSTEP]
@@ -289,7 +289,7 @@ def test_reference_task_is_sampled_at_10_khz() -> None:
     """Current references change only once per reference_period_s, whatever t the caller starts at."""
     for t0 in (0.0, 12.345):
         m = make(1000.0, 100.0)
-        h = m.substep_s
+        h = m.h
         refs = []
         for k in range(200):
             m.step(t0 + k * h, h)
@@ -302,7 +302,7 @@ def test_reference_task_is_sampled_at_10_khz() -> None:
     u = np.array([100.0, 1000.0, 1.0, 300.0, 0.0])
     refs = []
     for k in range(100):
-        isg.advance(k * 1e-5, x, u, m.p, 1e-5, 1, m._work)
+        isg.advance(k * 1e-5, x, u, m.p, 1e-5, 1, m.w)
         refs.append(x[isg.X_IQREF])
     assert np.all(np.diff(np.flatnonzero(np.diff(refs)) + 1) == 10)
 
@@ -342,10 +342,10 @@ def test_per_substep_cost() -> None:
         m = make(speed, torque)
         run(m, 0.05)
         n = 50_000
-        isg.advance(0.0, m.x, m._u, m.p, m.substep_s, 10, m._work)  # compiled already
+        isg.advance(0.0, m.x, m.u, m.p, m.h, 10, m.w)  # compiled already
         t0 = time.perf_counter()
-        isg.advance(0.0, m.x, m._u, m.p, m.substep_s, n, m._work)
+        isg.advance(0.0, m.x, m.u, m.p, m.h, n, m.w)
         cost = (time.perf_counter() - t0) / n
         region = "MTPA" if speed < 2000.0 else "field weakening"
         print(f"per-substep cost at {speed:.0f} r/min ({region}): {1e6 * cost:.3f} us "
-              f"({m.substep_s / cost:.0f}x real time alone)")
+              f"({m.h / cost:.0f}x real time alone)")

@@ -28,17 +28,17 @@ Units: ``u`` in port units (L/min, bar, 0/1); states and packed parameters SI (P
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
+from plant_models.compiled import CompiledModel, Kernels
 from plant_models.fhev.hsv import M3S_PER_LPM, PA_PER_BAR, orifice_flow
-from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
+from plant_models.integrators import FloatArray, kernel, ode3_substeps
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port
+from rig.model import Params, Port
 
 INPUT_FLOW = 0.0
 INPUT_PRESSURE = 1.0
@@ -260,7 +260,7 @@ def static_position(params: Params, pc_pa: float) -> float:
     return min(x, float(p[P_XMAX]))
 
 
-class ClutchActuator(Model):
+class ClutchActuator(CompiledModel):
     """The cylinder alone (eq 10), fed by a net flow or held at an imposed pressure."""
 
     INPUTS: ClassVar[dict[str, Port]] = {
@@ -277,37 +277,12 @@ class ClutchActuator(Model):
     }
     PARAMS_FILE: ClassVar[Path | None] = Path(__file__).with_name("clutch_actuator.yaml")
 
-    def __init__(self, params: Params | Mapping[str, Any] | str | Path | None = None) -> None:
-        resolved = self.resolve_params(params)
-        self.p = pack(resolved)
-        self.h = float(self.p[P_H])
-        self._w = workspace(NX)
-        self._u = np.zeros(NU)
-        self._y = np.zeros(NY)
-        super().__init__(resolved)
+    KERNELS = Kernels(advance, outputs, post_step, initial_state)
+    INPUT_ORDER = ("flow_in_lpm", "pressure_bar", "reversing_valve")  # U_*
+    OUTPUT_ORDER = ("cylinder_pressure_bar", "piston_position_mm", "piston_velocity_mps", "clutch_force_n",
+                    "release_flow_lpm")  # Y_*
+    STATE_NAMES = ("pressure_pa", "piston_position_m", "piston_velocity_mps")
 
-    def reset(self) -> None:
-        self.x = initial_state(self.p)
-        self.outputs.update({k: 0.0 for k in self.OUTPUTS})
-
-    def step(self, t: float, dt: float) -> None:
-        u = self._u
-        u[U_FLOW_LPM] = self.inputs["flow_in_lpm"]
-        u[U_PRESSURE_BAR] = self.inputs["pressure_bar"]
-        u[U_REVERSING_VALVE] = self.inputs["reversing_valve"]
-        n = max(1, round(dt / self.h))
-        t_end = advance(t, self.x, u, self.p, dt / n, n, self._w)
-        outputs(t_end, self.x, u, self.p, self._y)
-        y = self._y
-        self.outputs["cylinder_pressure_bar"] = float(y[Y_CYLINDER_PRESSURE_BAR])
-        self.outputs["piston_position_mm"] = float(y[Y_PISTON_POSITION_MM])
-        self.outputs["piston_velocity_mps"] = float(y[Y_PISTON_VELOCITY_MPS])
-        self.outputs["clutch_force_n"] = float(y[Y_CLUTCH_FORCE_N])
-        self.outputs["release_flow_lpm"] = float(y[Y_RELEASE_FLOW_LPM])
-
-    def states(self) -> dict[str, float]:
-        return {
-            "pressure_pa": float(self.x[X_PC]),
-            "piston_position_m": float(self.x[X_XP]),
-            "piston_velocity_mps": float(self.x[X_VP]),
-        }
+    def compile_params(self, params: Params) -> tuple[FloatArray, float]:
+        p = pack(params)
+        return p, float(p[P_H])

@@ -76,9 +76,10 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
+from plant_models.compiled import CompiledModel, Kernels
+from plant_models.integrators import FloatArray, kernel, ode3_substeps
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port
+from rig.model import Params, Port
 
 RPM = 60.0 / (2.0 * math.pi)  # r/min per rad/s
 
@@ -494,7 +495,7 @@ STATE_NAMES = (
 )
 
 
-class Driveline(Model):
+class Driveline(CompiledModel):
     """Main clutch + DCT + vehicle (seed 000 eqs 14-15); see the module docstring."""
 
     INPUTS: ClassVar[dict[str, Port]] = {
@@ -520,49 +521,15 @@ class Driveline(Model):
         "road_load_n": Port("N", 0.0, "total resistive force of seed 001 eq 94, brakes included"),
     }
     PARAMS_FILE: ClassVar[Path | None] = Path(__file__).with_name("driveline.yaml")
-    _INPUT_ORDER = ("engine_torque_nm", "isg_torque_nm", "clutch_force_n", "gear", "brake_torque_nm", "grade_pct")
-    _OUTPUT_ORDER = tuple(OUTPUTS)
+    INPUT_ORDER = ("engine_torque_nm", "isg_torque_nm", "clutch_force_n", "gear", "brake_torque_nm", "grade_pct")
+    OUTPUT_ORDER = tuple(OUTPUTS)
 
-    def __init__(self, params: Params | dict[str, Any] | str | Path | None = None) -> None:
-        resolved = self.resolve_params(params)
-        self.p = pack(resolved)
-        self.h = float(self.p[P_SUBSTEP])
-        self.u = np.zeros(NU)
-        self.y = np.zeros(NY)
-        self._work = workspace(NX)
-        self.x = np.zeros(NX)
-        super().__init__(resolved)
+    KERNELS = Kernels(advance, outputs, post_step, initial_state)
+    STATE_NAMES: ClassVar[tuple[str, ...]] = STATE_NAMES
 
-    def reset(self) -> None:
-        self.x = initial_state(self.p)
-        self._read_inputs()
-        outputs(0.0, self.x, self.u, self.p, self.y)
-        self._write_outputs()
-
-    def _read_inputs(self) -> None:
-        for k, name in enumerate(self._INPUT_ORDER):
-            v = float(self.inputs[name])
-            if not math.isfinite(v):
-                raise ValueError(f'Driveline: input "{name}" must be finite, but got {v}.')
-            self.u[k] = v
-
-    def _write_outputs(self) -> None:
-        for k, name in enumerate(self._OUTPUT_ORDER):
-            self.outputs[name] = float(self.y[k])
-
-    def step(self, t: float, dt: float) -> None:
-        """Advance [t, t + dt] in round(dt / substep_s) ODE3 substeps, inputs held."""
-        t = float(t)
-        dt = float(dt)
-        n = max(1, round(dt / self.h))
-        self._read_inputs()
-        advance(t, self.x, self.u, self.p, dt / n, n, self._work)
-        outputs(t + dt, self.x, self.u, self.p, self.y)
-        self._write_outputs()
+    def compile_params(self, params: Params) -> tuple[FloatArray, float]:
+        p = pack(params)
+        return p, float(p[P_SUBSTEP])
 
     def kinetic_energy_j(self) -> float:
-        """Kinetic energy of the engine, the ISG side and the vehicle [J]."""
         return float(kinetic_energy(self.x, self.p))
-
-    def states(self) -> dict[str, float]:
-        return {name: float(v) for name, v in zip(STATE_NAMES, self.x, strict=True)}

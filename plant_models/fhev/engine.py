@@ -63,9 +63,10 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
+from plant_models.compiled import CompiledModel, Kernels
+from plant_models.integrators import FloatArray, kernel, ode3_substeps
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port
+from rig.model import Params, Port
 
 RPM = 60.0 / (2.0 * math.pi)  # r/min per rad/s
 
@@ -409,7 +410,7 @@ def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float
 STATE_NAMES = ("map_pa", "film_flow_kgps", "delay_lag1_kgps", "delay_lag2_kgps", "speed_radps", "ecu_film_kgps")
 
 
-class Engine(Model):
+class Engine(CompiledModel):
     """Mean-value engine of seed 000 eqs 1-5; see the module docstring."""
 
     INPUTS: ClassVar[dict[str, Port]] = {
@@ -435,46 +436,17 @@ class Engine(Model):
         "lambda_cyl": Port("-", 0.0, "cylinder air/fuel ratio relative to stoichiometric (99: no fuel)"),
     }
     PARAMS_FILE: ClassVar[Path | None] = Path(__file__).with_name("engine.yaml")
-    _INPUT_ORDER = ("throttle_deg", "ignition", "speed_rpm", "load_torque_nm", "spark_advance_deg", "lambda_target")
-    _OUTPUT_ORDER = tuple(OUTPUTS)
+    INPUT_ORDER = ("throttle_deg", "ignition", "speed_rpm", "load_torque_nm", "spark_advance_deg", "lambda_target")
+    OUTPUT_ORDER = tuple(OUTPUTS)
 
-    def __init__(self, params: Params | dict[str, Any] | str | Path | None = None) -> None:
-        resolved = self.resolve_params(params)
-        self.p = pack(resolved)
-        self.spark_default_deg = resolved.number("spark_advance_default_deg", minimum=-30.0, maximum=60.0)
-        self.h = float(self.p[P_SUBSTEP])
-        self.u = np.zeros(NU)
-        self.y = np.zeros(NY)
-        self._work = workspace(NX)
-        self.x = np.zeros(NX)
-        super().__init__(resolved)
-        self.inputs["spark_advance_deg"] = self.spark_default_deg
+    KERNELS = Kernels(advance, outputs, post_step, initial_state)
+    POST_STEP_ON_RESET = True
+    STATE_NAMES: ClassVar[tuple[str, ...]] = STATE_NAMES
 
-    def reset(self) -> None:
-        self.x = initial_state(self.p)
-        self._read_inputs()
-        post_step(0.0, self.x, self.u, self.p)
-        outputs(0.0, self.x, self.u, self.p, self.y)
-        self._write_outputs()
+    def compile_params(self, params: Params) -> tuple[FloatArray, float]:
+        self.spark_default_deg = params.number("spark_advance_default_deg", minimum=-30.0, maximum=60.0)
+        p = pack(params)
+        return p, float(p[P_SUBSTEP])
 
-    def _read_inputs(self) -> None:
-        for k, name in enumerate(self._INPUT_ORDER):
-            v = float(self.inputs[name])
-            if not math.isfinite(v):
-                raise ValueError(f'Engine: input "{name}" must be finite, but got {v}.')
-            self.u[k] = v
-
-    def _write_outputs(self) -> None:
-        for k, name in enumerate(self._OUTPUT_ORDER):
-            self.outputs[name] = float(self.y[k])
-
-    def step(self, t: float, dt: float) -> None:
-        """Advance [t, t + dt] in round(dt / substep_s) ODE3 substeps, inputs held."""
-        n = max(1, round(dt / self.h))
-        self._read_inputs()
-        advance(t, self.x, self.u, self.p, dt / n, n, self._work)
-        outputs(t + dt, self.x, self.u, self.p, self.y)
-        self._write_outputs()
-
-    def states(self) -> dict[str, float]:
-        return {name: float(v) for name, v in zip(STATE_NAMES, self.x, strict=True)}
+    def param_defaults(self, params: Params) -> dict[str, float]:
+        return {"spark_advance_deg": self.spark_default_deg}

@@ -45,16 +45,16 @@ and the states are SI (Wb, m, m/s).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import ClassVar
 
 import numpy as np
 
-from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
+from plant_models.compiled import CompiledModel, Kernels
+from plant_models.integrators import FloatArray, kernel, ode3_substeps
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port
+from rig.model import Params, Port
 
 MU0 = 4.0e-7 * math.pi  # vacuum permeability [H/m]
 PA_PER_BAR = 1.0e5
@@ -398,7 +398,7 @@ def flow_gains(params: Params, tau0: float, pc0_pa: float, ps_pa: float) -> Flow
     return FlowGains(k1, k2_in + k2_out, k2_in)
 
 
-class HSV(Model):
+class HSV(CompiledModel):
     """The HSV alone, with a fixed load (working-port) pressure; eqs (7)-(9)."""
 
     INPUTS: ClassVar[dict[str, Port]] = {
@@ -420,45 +420,15 @@ class HSV(Model):
     }
     PARAMS_FILE: ClassVar[Path | None] = Path(__file__).with_name("hsv.yaml")
 
-    def __init__(self, params: Params | Mapping[str, Any] | str | Path | None = None) -> None:
-        resolved = self.resolve_params(params)
-        self.p = pack(resolved)
-        self.h = float(self.p[P_H])
-        self._w = workspace(NX)
-        self._u = np.zeros(NU)
-        self._y = np.zeros(NY)
-        super().__init__(resolved)
-        self.inputs["supply_pressure_bar"] = resolved.number("supply_pressure_bar", minimum=0.0)
+    KERNELS = Kernels(advance, outputs, post_step, initial_state)
+    INPUT_ORDER = ("duty_pct", "hsv_enable", "supply_voltage_v", "supply_pressure_bar", "load_pressure_bar")  # U_*
+    OUTPUT_ORDER = ("coil_current_a", "ball_position_mm", "hsv_flow_lpm", "supply_flow_lpm", "recycle_flow_lpm",
+                    "magnetic_force_n", "coil_voltage_v", "supply_pressure_bar")  # Y_*
+    STATE_NAMES = ("flux_wb", "ball_position_m", "ball_velocity_mps", "avg_opening", "duty_latched", "pwm_period")
 
-    def reset(self) -> None:
-        self.x = initial_state(self.p)
-        self.outputs.update({k: 0.0 for k in self.OUTPUTS})
+    def compile_params(self, params: Params) -> tuple[FloatArray, float]:
+        p = pack(params)
+        return p, float(p[P_H])
 
-    def step(self, t: float, dt: float) -> None:
-        u = self._u
-        u[U_DUTY_PCT] = self.inputs["duty_pct"]
-        u[U_HSV_ENABLE] = self.inputs["hsv_enable"]
-        u[U_SUPPLY_VOLTAGE_V] = self.inputs["supply_voltage_v"]
-        u[U_SUPPLY_PRESSURE_BAR] = self.inputs["supply_pressure_bar"]
-        u[U_LOAD_PRESSURE_BAR] = self.inputs["load_pressure_bar"]
-        n = max(1, round(dt / self.h))
-        t_end = advance(t, self.x, u, self.p, dt / n, n, self._w)
-        outputs(t_end, self.x, u, self.p, self._y)
-        y = self._y
-        self.outputs["coil_current_a"] = float(y[Y_COIL_CURRENT_A])
-        self.outputs["ball_position_mm"] = float(y[Y_BALL_POSITION_MM])
-        self.outputs["hsv_flow_lpm"] = float(y[Y_HSV_FLOW_LPM])
-        self.outputs["supply_flow_lpm"] = float(y[Y_SUPPLY_FLOW_LPM])
-        self.outputs["recycle_flow_lpm"] = float(y[Y_RECYCLE_FLOW_LPM])
-        self.outputs["magnetic_force_n"] = float(y[Y_MAGNETIC_FORCE_N])
-        self.outputs["coil_voltage_v"] = float(y[Y_COIL_VOLTAGE_V])
-        self.outputs["supply_pressure_bar"] = float(y[Y_SUPPLY_PRESSURE_BAR])
-
-    def states(self) -> dict[str, float]:
-        return {
-            "flux_wb": float(self.x[X_PHI]),
-            "ball_position_m": float(self.x[X_XS]),
-            "ball_velocity_mps": float(self.x[X_VS]),
-            "avg_opening": float(self.x[X_AVG]),
-            "duty_latched": float(self.x[X_DUTY]),
-        }
+    def param_defaults(self, params: Params) -> dict[str, float]:
+        return {"supply_pressure_bar": params.number("supply_pressure_bar", minimum=0.0)}

@@ -25,6 +25,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from plant_models.compiled import CompiledModel, Kernels
 from plant_models.fhev import clutch_actuator as cyl
 from plant_models.fhev import hsv
 from plant_models.fhev.clutch_actuator import OperatingPoint, contact_force
@@ -37,9 +38,9 @@ from plant_models.fhev.hsv import current_output as hsv_current
 from plant_models.fhev.hsv import derivs as hsv_derivs
 from plant_models.fhev.hsv import port_flows as hsv_port_flows
 from plant_models.fhev.hsv import post as hsv_post
-from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
+from plant_models.integrators import FloatArray, kernel, ode3_substeps
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port, load_params
+from rig.model import Params, Port, load_params
 
 HSV_YAML = Path(hsv.__file__).with_name("hsv.yaml")
 CYLINDER_YAML = Path(cyl.__file__).with_name("clutch_actuator.yaml")
@@ -215,7 +216,7 @@ def linearised_tf(params: Params, duty_pct: float, supply_bar: float) -> tuple[F
     return cyl.linearised_tf(cp, op)
 
 
-class ClutchHydraulics(Model):
+class ClutchHydraulics(CompiledModel):
     """HSV + clutch cylinder, eqs (7)-(10), one compiled loop per rig step."""
 
     INPUTS: ClassVar[dict[str, Port]] = {
@@ -248,46 +249,15 @@ class ClutchHydraulics(Model):
             return base.with_overrides(params, f"{cls.__name__} overrides")
         return base
 
-    def __init__(self, params: Params | Mapping[str, Any] | str | Path | None = None) -> None:
-        resolved = self.resolve_params(params)
-        self.p = pack(resolved)
-        self.h = substep_s(resolved)
-        self._w = workspace(NX)
-        self._u = np.zeros(NU)
-        self._y = np.zeros(NY)
-        super().__init__(resolved)
-        self.inputs["supply_pressure_bar"] = resolved.number("hsv.supply_pressure_bar", minimum=0.0)
+    KERNELS = Kernels(advance, outputs, post_step, initial_state)
+    INPUT_ORDER = ("duty_pct", "hsv_enable", "reversing_valve", "supply_voltage_v", "supply_pressure_bar")  # U_*
+    OUTPUT_ORDER = ("coil_current_a", "ball_position_mm", "hsv_flow_lpm", "cylinder_pressure_bar",
+                    "piston_position_mm", "piston_velocity_mps", "clutch_force_n", "supply_pressure_bar")  # Y_*
+    STATE_NAMES = ("flux_wb", "ball_position_m", "ball_velocity_mps", "avg_opening", "duty_latched", "pwm_period",
+                   "pressure_pa", "piston_position_m", "piston_velocity_mps")
 
-    def reset(self) -> None:
-        self.x = initial_state(self.p)
-        self.outputs.update({k: 0.0 for k in self.OUTPUTS})
+    def compile_params(self, params: Params) -> tuple[FloatArray, float]:
+        return pack(params), substep_s(params)
 
-    def step(self, t: float, dt: float) -> None:
-        u = self._u
-        u[U_DUTY_PCT] = self.inputs["duty_pct"]
-        u[U_HSV_ENABLE] = self.inputs["hsv_enable"]
-        u[U_REVERSING_VALVE] = self.inputs["reversing_valve"]
-        u[U_SUPPLY_VOLTAGE_V] = self.inputs["supply_voltage_v"]
-        u[U_SUPPLY_PRESSURE_BAR] = self.inputs["supply_pressure_bar"]
-        n = max(1, round(dt / self.h))
-        t_end = advance(t, self.x, u, self.p, dt / n, n, self._w)
-        outputs(t_end, self.x, u, self.p, self._y)
-        y = self._y
-        for name, k in (("coil_current_a", Y_COIL_CURRENT_A), ("ball_position_mm", Y_BALL_POSITION_MM),
-                        ("hsv_flow_lpm", Y_HSV_FLOW_LPM), ("cylinder_pressure_bar", Y_CYLINDER_PRESSURE_BAR),
-                        ("piston_position_mm", Y_PISTON_POSITION_MM), ("piston_velocity_mps", Y_PISTON_VELOCITY_MPS),
-                        ("clutch_force_n", Y_CLUTCH_FORCE_N), ("supply_pressure_bar", Y_SUPPLY_PRESSURE_BAR)):
-            self.outputs[name] = float(y[k])
-
-    def states(self) -> dict[str, float]:
-        x = self.x
-        return {
-            "flux_wb": float(x[X_PHI]),
-            "ball_position_m": float(x[X_XS]),
-            "ball_velocity_mps": float(x[X_VS]),
-            "avg_opening": float(x[X_AVG]),
-            "duty_latched": float(x[X_DUTY]),
-            "pressure_pa": float(x[X_PC]),
-            "piston_position_m": float(x[X_XP]),
-            "piston_velocity_mps": float(x[X_VP]),
-        }
+    def param_defaults(self, params: Params) -> dict[str, float]:
+        return {"supply_pressure_bar": params.number("hsv.supply_pressure_bar", minimum=0.0)}

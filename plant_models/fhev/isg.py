@@ -46,9 +46,10 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.integrators import FloatArray, kernel, ode3_substeps, workspace
+from plant_models.compiled import CompiledModel, Kernels
+from plant_models.integrators import FloatArray, kernel, ode3_substeps
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port
+from rig.model import Params, Port
 
 # states
 X_ID = 0  # d-axis current [A]
@@ -509,7 +510,7 @@ STATE_NAMES = (
 )
 
 
-class ISG(Model):
+class ISG(CompiledModel):
     """ISG PMSM (seed 000 eq 6) and its torque-controlled inverter, stepped by :func:`advance`.
 
     ``dc_voltage_v`` starts at the YAML's ``dc_voltage_nominal_v``. In ``speed_mode: imposed`` the
@@ -538,41 +539,15 @@ class ISG(Model):
     }
     PARAMS_FILE: ClassVar[Path | None] = Path(__file__).with_name("isg.yaml")
 
-    def __init__(self, params: Params | dict[str, Any] | str | Path | None = None) -> None:
-        resolved = self.resolve_params(params)
-        self.p: FloatArray = pack(resolved)
-        self.substep_s = float(self.p[P_SUBSTEP])
-        self._u = np.zeros(NU)
-        self._y = np.zeros(NY)
-        self._work = workspace(NX)
-        self.x: FloatArray = np.zeros(NX)
-        super().__init__(resolved)
-        self.inputs["dc_voltage_v"] = float(self.p[P_VDC_NOM])
-        self.reset()
+    KERNELS = Kernels(advance, outputs, post_step, initial_state)
+    POST_STEP_ON_RESET = True
+    INPUT_ORDER: ClassVar[tuple[str, ...]] = tuple(sorted(INPUT_INDEX, key=INPUT_INDEX.__getitem__))
+    OUTPUT_ORDER: ClassVar[tuple[str, ...]] = tuple(sorted(OUTPUT_INDEX, key=OUTPUT_INDEX.__getitem__))
+    STATE_NAMES: ClassVar[tuple[str, ...]] = STATE_NAMES
 
-    def _load_inputs(self) -> None:
-        for name, i in INPUT_INDEX.items():
-            self._u[i] = self.inputs[name]
+    def compile_params(self, params: Params) -> tuple[FloatArray, float]:
+        p = pack(params)
+        return p, float(p[P_SUBSTEP])
 
-    def _store_outputs(self, t: float) -> None:
-        outputs(t, self.x, self._u, self.p, self._y)
-        for name, i in OUTPUT_INDEX.items():
-            self.outputs[name] = float(self._y[i])
-
-    def reset(self) -> None:
-        self.x = initial_state(self.p)
-        self._load_inputs()
-        post_step(0.0, self.x, self._u, self.p)  # references and available torque for these inputs
-        self._store_outputs(0.0)
-
-    def step(self, t: float, dt: float) -> None:
-        """Advance from t to t + dt [s] in substeps of at most ``substep_s``."""
-        if not dt > 0.0:
-            raise ConfigError(f"ISG.step: expected dt > 0 s, but got {dt}.")
-        n = max(1, math.ceil(dt / self.substep_s - 1e-9))
-        self._load_inputs()
-        advance(t, self.x, self._u, self.p, dt / n, n, self._work)
-        self._store_outputs(t + dt)
-
-    def states(self) -> dict[str, float]:
-        return {name: float(v) for name, v in zip(STATE_NAMES, self.x, strict=True)}
+    def param_defaults(self, params: Params) -> dict[str, float]:
+        return {"dc_voltage_v": float(self.p[P_VDC_NOM])}

@@ -175,7 +175,7 @@ class Powertrain(Model):
         self.pi[isg.P_FREE] = 0.0
         self.ph = self.hydraulics.p
         self.pd = self.driveline.p
-        self.he, self.hi = self.engine.h, self.isg.substep_s
+        self.he, self.hi = self.engine.h, self.isg.h
         self.hh, self.hd = self.hydraulics.h, self.driveline.h
         ratio = self.he / self.hc
         if ratio > 1 and abs(ratio - round(ratio)) > 1e-9:
