@@ -37,10 +37,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from rig.clock import WAIT_MODES, WaitMode
 from rig.errors import ConfigError
+from rig.model import read_yaml
 
 STATUS_SIGNALS = ("$valid", "$timeout", "$e2e")
 _REF = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.(\$?[A-Za-z_][A-Za-z0-9_]*)$")
@@ -151,17 +150,7 @@ def parse_ref(text: Any, where: str) -> SignalRef:
 def load_config(path: str | Path) -> RigConfig:
     """Read and shape-check a rig YAML file; every error is one line naming the file and key."""
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read rig config: {exc.strerror or exc}.") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        at = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
-        problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
-        raise ConfigError(f"{p}: YAML error{at}: {problem}.") from None
+    doc, text = read_yaml(p, "rig config")
     return parse_config(doc, p, text)
 
 

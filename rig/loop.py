@@ -682,6 +682,11 @@ class Rig:
             except Exception as exc:
                 errors.append(exc)
         for role in self._roles:
+            for node in role.nodes:
+                try:
+                    node.model.close()
+                except Exception as exc:
+                    errors.append(exc)
             try:
                 role.bus.close()
             except Exception as exc:

@@ -119,21 +119,27 @@ class Params(Mapping[str, Any]):
         return [(k, p.value, p.unit, p.source) for k, p in self._entries.items()]
 
 
-def load_params(path: str | Path) -> Params:
-    """Read a parameter YAML file: ``name: {value: .., unit: .., source: ..}`` per entry."""
+def read_yaml(path: str | Path, what: str) -> tuple[Any, str]:
+    """Parsed document and text of a YAML file; errors are one line naming the file (and the
+    line and column of a syntax error). ``what`` names the file's role, e.g. "parameter file"."""
     p = Path(path)
     try:
         text = p.read_text(encoding="utf-8")
     except OSError as exc:
-        raise ConfigError(f"{p}: cannot read parameter file: {exc.strerror or exc}.") from None
+        raise ConfigError(f"{p}: cannot read {what}: {exc.strerror or exc}.") from None
     try:
-        doc = yaml.safe_load(text)
+        return yaml.safe_load(text), text
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
         raise ConfigError(f"{p}: YAML error{where}: {problem}.") from None
-    return params_from_mapping(doc, str(p))
+
+
+def load_params(path: str | Path) -> Params:
+    """Read a parameter YAML file: ``name: {value: .., unit: .., source: ..}`` per entry."""
+    doc, _ = read_yaml(path, "parameter file")
+    return params_from_mapping(doc, str(path))
 
 
 def params_from_mapping(doc: Any, origin: str) -> Params:
@@ -196,3 +202,6 @@ class Model:
     def states(self) -> dict[str, float]:
         """Named state values, for logging."""
         return {}
+
+    def close(self) -> None:
+        """Release what the model holds (the rig calls it when the run's resources close)."""

@@ -121,6 +121,9 @@ class Corrupter(Model):
     def reset(self) -> None:
         self.bus = can.Bus(interface="local", channel=self.channel)
 
+    def close(self) -> None:
+        self.bus.shutdown()
+
     def step(self, t: float, dt: float) -> None:
         if 2.0 <= t < 2.5 and round(t * 1000) % 10 == 5:
             self.bus.send(can.Message(arbitration_id=0x202, is_extended_id=False, data=bytes(8)))
