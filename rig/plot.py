@@ -167,7 +167,11 @@ class _Ref:
 
     @property
     def text(self) -> str:
-        return f"{self.owner}.{self.name}" if self.kind == "signal" else f"node:{self.owner}.{self.name}"
+        return (
+            f"{self.owner}.{self.name}"
+            if self.kind == "signal"
+            else f"node:{self.owner}.{self.name}"
+        )
 
 
 def parse_ref(text: str) -> _Ref:
@@ -462,6 +466,7 @@ def _draw_panel(ax: Axes, panel: PanelResult, quantity: str, colors: Sequence[st
             line.v,
             color=colors[i % len(colors)],
             linewidth=1.1,
+            linestyle="-" if ax_u is ax else "--",  # right-hand axis: dashed
             drawstyle="steps-post" if line.step else "default",
             label=f"{line.label} [{_unit_label(line.unit)}]" if line.label else line.ref,
         )
@@ -487,15 +492,19 @@ def _draw_panel(ax: Axes, panel: PanelResult, quantity: str, colors: Sequence[st
     ax.grid(True, alpha=0.35)
     ax.tick_params(labelsize=8)
     note = f"not in log: {', '.join(panel.missing)}" if panel.missing else None
-    legend = ax.legend(
+    # above the plot area, right-aligned, on the topmost axes (a twin is drawn over ``ax``)
+    top = list(axes_by_unit.values())[-1] if axes_by_unit else ax
+    top.legend(
         handles=handles,
-        loc="upper left",
+        loc="lower right",
+        bbox_to_anchor=(1.0, 1.0),
+        ncol=min(len(handles), 4),
         fontsize=8,
         title=note,
         title_fontsize=7,
-        framealpha=0.85,
+        frameon=False,
+        borderaxespad=0.2,
     )
-    legend.set_zorder(10)
 
 
 def build_plot(
@@ -544,22 +553,25 @@ def build_plot(
     results: list[tuple[PanelResult, str]] = []
     figure_missing: list[str] = []
     if not layout:  # a series list: one panel per unit, in order of first appearance
-        lines: list[Line] = []
+        by_unit: dict[str, PanelResult] = {}
+        absent: list[_Ref] = []
         for s, refs in candidates.items():
             c = chosen[s]
             if c is None:
-                figure_missing.append(refs[0].text)
+                absent.append(refs[0])
                 continue
             r, ts, vs = c
             table = meta.choices.get((r.owner, r.name)) if r.kind == "signal" else None
             unit = meta.unit(r)
             step = bool(table) or (r.kind == "node" and unit == "")
-            lines.append(Line(r.text, "", unit, ts, vs, step, table))
-        by_unit: dict[str, list[Line]] = {}
-        for ln in lines:
-            by_unit.setdefault(ln.unit, []).append(ln)
-        for unit, group in by_unit.items():
-            results.append((PanelResult(_unit_label(unit), group, [], []), ""))
+            title_u = f"unit: {unit}" if unit else "no unit"
+            pr = by_unit.setdefault(unit, PanelResult(title_u, [], [], []))
+            pr.lines.append(Line(r.text, "", unit, ts, vs, step, table))
+        for r in absent:  # noted in the panel of its unit (known from the DBC) if there is one
+            known = (r.owner, r.name) in meta.signal_units or (r.owner, r.name) in meta.node_units
+            pr_u = by_unit.get(meta.unit(r)) if known else None
+            (pr_u.missing if pr_u is not None else figure_missing).append(r.text)
+        results.extend((pr, "") for pr in by_unit.values())
     else:
         for p in panels:
             pr = PanelResult(p.title, [], [], [])
@@ -579,12 +591,18 @@ def build_plot(
                 figure_missing.extend(pr.missing)
 
     if not results:
-        what = ", ".join(refs[0].text for refs in candidates.values())
+        what = f'layout "{layout}"' if layout else "the series"
+        run_txt = f' (run "{run_name}")' if run_name else ""
         if outside_window:
-            lo = "start" if t_from is None else f"{t_from:g} s"
-            hi = "end" if t_to is None else f"{t_to:g} s"
-            raise LogError(f"{name}: no samples of {what} between {lo} and {hi}")
-        raise LogError(f"{name}: none of the series is in the log: {what}")
+            end = (info.end_ns - info.start_ns) / 1e9 if info.end_ns is not None else 0.0
+            lo = "the start" if t_from is None else f"{t_from:g} s"
+            hi = "the end" if t_to is None else f"{t_to:g} s"
+            raise LogError(
+                f"{name}: no samples of {what} between {lo} and {hi} "
+                f"(the log spans 0 .. {end:.3f} s)"
+            )
+        listed = ", ".join(refs[0].text for refs in candidates.values())
+        raise LogError(f"{name}{run_txt}: none of the series of {what} is in the log: {listed}")
 
     _mpl, figure_cls, canvas_cls = _matplotlib()
     n = len(results)
@@ -677,7 +695,9 @@ def main_plot(
     log is damaged (a warning line per problem on stderr), 2 = error (one line on stderr).
     """
     items = list(signals or [])
-    items += [n if n.startswith(("node:", TOPIC_NODES_PREFIX)) else f"node:{n}" for n in nodes or []]
+    items += [
+        n if n.startswith(("node:", TOPIC_NODES_PREFIX)) else f"node:{n}" for n in nodes or []
+    ]
     try:
         if spec and items:
             raise ConfigError("plot: give a layout or --signal/--node series, not both")
@@ -686,9 +706,7 @@ def main_plot(
         target = Path(out) if out is not None else Path(path).with_suffix(".png")
         if target.resolve() == Path(path).resolve():
             raise LogError(f"{path}: output would overwrite the log")
-        plot = build_plot(
-            path, spec=",".join(items) if items else spec, t_from=t_from, t_to=t_to
-        )
+        plot = build_plot(path, spec=",".join(items) if items else spec, t_from=t_from, t_to=t_to)
         try:
             written = _save(plot, target)
         finally:
