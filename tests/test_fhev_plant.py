@@ -89,3 +89,32 @@ def test_component_substeps_and_overrides() -> None:
         Powertrain({"engine.substep_s": 2.5e-4})
     with pytest.raises(ConfigError, match="names no component"):
         Powertrain({"wheels.radius": 0.3})
+
+
+def test_static_variant_is_the_dynamic_plant_without_its_dynamics() -> None:
+    """The "traditional" models (seed 000 section 6.1) come from the same parameters: the engine map
+    is the mean-value engine's steady state and the clutch force the hydraulics' steady state."""
+    from plant_models.fhev.engine import Engine
+    from plant_models.fhev.hydraulics import ClutchHydraulics
+
+    static = Powertrain({"variant": "static"})
+    for n, alpha in ((1500.0, 10.0), (2500.0, 20.0), (800.0, 6.0)):
+        e = Engine({"substep_s": 1e-4})
+        e.inputs.update(ignition=1.0, speed_rpm=n, throttle_deg=alpha)
+        for k in range(4000):
+            e.step(k * 1e-3, 1e-3)
+        i, j = list(static.map_speeds).index(n), list(static.map_throttles).index(alpha)
+        assert static.map_fired[i, j, 0] == pytest.approx(e.outputs["torque_nm"], rel=0.01, abs=0.2), (n, alpha)
+    h = ClutchHydraulics({"hsv.mode": "averaged"})
+    h.inputs.update(duty_pct=50.0, hsv_enable=1.0)
+    for k in range(3000):
+        h.step(k * 1e-3, 1e-3)
+    k50 = list(static.clutch_duties).index(50.0)
+    assert static.clutch_table[k50, 0] == pytest.approx(h.outputs["clutch_force_n"], rel=0.02)
+    # the static ISG gives its request at once; the static clutch force follows the duty at once
+    static.inputs.update(isg_mode=1.0, isg_torque_request_nm=80.0, gear=1.0, hsv_enable=1.0, hsv_duty_pct=50.0)
+    static.step(0.0, 1e-3)
+    assert static.outputs["isg_torque_nm"] == pytest.approx(80.0)
+    assert static.states()["clutch_force_n"] == pytest.approx(static.clutch_table[k50, 0], rel=1e-6)
+    with pytest.raises(ConfigError, match='"variant" must be'):
+        Powertrain({"variant": "quasi"})

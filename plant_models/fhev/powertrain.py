@@ -17,7 +17,10 @@ HSV duty and enables, throttle, ignition and fuel) plus the DCT gear, brake and 
 every feedback signal of ``dbc/fhev_powertrain.dbc``. The ISG inverter, the HSV driver and the
 engine ECU are part of the plant: the rig simulates them and the rest of the bus.
 
-Parameters: ``powertrain.yaml`` (coupling step) plus each component's own YAML; a rig config
+``variant: static`` swaps the engine, ISG and clutch actuator for the "traditional" static models
+of the paper's comparison (``plant_models/fhev/static.py``), derived from the same parameters.
+
+Parameters: ``powertrain.yaml`` (coupling step, variant) plus each component's own YAML; a rig config
 overrides a component value with a prefixed name, e.g. ``engine.displacement_l: 1.6`` or
 ``hydraulics.hsv.mode: averaged``.
 """
@@ -34,6 +37,7 @@ from plant_models.fhev import driveline as dl
 from plant_models.fhev import engine as eng
 from plant_models.fhev import hydraulics as hyd
 from plant_models.fhev import isg
+from plant_models.fhev import static as stat
 from plant_models.integrators import FloatArray, kernel, workspace
 from rig.errors import ConfigError
 from rig.model import Model, Params, Port, load_params
@@ -193,7 +197,22 @@ class Powertrain(Model):
         self.uh, self.ud = np.zeros(hyd.NU), np.zeros(dl.NU)
         self.ye, self.yi = np.zeros(eng.NY), np.zeros(isg.NY)
         self.yh, self.yd = np.zeros(hyd.NY), np.zeros(dl.NY)
+        self.variant = str(resolved["variant"])
+        if self.variant not in ("dynamic", "static"):
+            raise ConfigError(f'{resolved.origin}: parameter "variant" must be "dynamic" or "static", but got "{self.variant}".')
+        if self.variant == "static":
+            self._build_static(resolved)
         super().__init__(resolved)
+
+    def _build_static(self, params: Params) -> None:
+        """Tables of the traditional model (plant_models/fhev/static.py) from the same components."""
+        self.map_speeds = np.asarray(params.vector("static_map_speeds_rpm"))
+        self.map_throttles = np.asarray(params.vector("static_map_throttles_deg"))
+        self.map_fired, self.map_unfired = stat.engine_map(
+            self.pe, self.map_speeds, self.map_throttles, float(self.engine.inputs["spark_advance_deg"]))
+        self.clutch_duties = np.linspace(0.0, 100.0, 51)
+        self.clutch_table = stat.clutch_tables(
+            self.hydraulics.params, float(self.hydraulics.inputs["supply_pressure_bar"]), self.clutch_duties)
 
     def reset(self) -> None:
         self.xe = eng.initial_state(self.pe)
@@ -261,6 +280,13 @@ class Powertrain(Model):
         self.ud[dl.U_GEAR] = u["gear"]
         self.ud[dl.U_BRAKE_TORQUE_NM] = u["brake_torque_nm"]
         self.ud[dl.U_GRADE_PCT] = u["grade_pct"]
+        if self.variant == "static":
+            self._t = stat.couple_static(
+                t, dt, self.hc, self.map_speeds, self.map_throttles, self.map_fired, self.map_unfired,
+                self.ue, self.ye, self.ui, self.pi, self.yi, self.clutch_duties, self.clutch_table,
+                self.uh, self.yh, self.xd, self.ud, self.pd, self.wd, self.hd, self.yd)
+            self._publish()
+            return
         self._t = couple(t, dt, self.hc,
                self.xe, self.ue, self.pe, self.we, self.he, self.ye,
                self.xi, self.ui, self.pi, self.wi, self.hi, self.yi,

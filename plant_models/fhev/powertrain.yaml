@@ -17,3 +17,15 @@ engine_substep_s:
   value: 5.0e-4
   unit: "s"
   source: "chosen for real time: the engine's fastest modes are its combustion-delay lags (tau_d/2 = 30/n s = 37 ms at 800 r/min) and the manifold filling (~0.1 s): h|lambda| <= 0.03 at 5e-4 s; advanced every 5 coupling steps with the driveline speed of that instant"
+variant:
+  value: dynamic
+  unit: "-"
+  source: "chosen: 'dynamic' = the paper's models (sections 2-4); 'static' = the traditional models of its comparison (section 6.1, Figs 12-14): engine torque map, ideal ISG, clutch without actuator dynamics"
+static_map_speeds_rpm:
+  value: [0, 100, 200, 400, 600, 800, 1000, 1250, 1500, 2000, 2500, 3000, 3500, 4000, 5000, 6000]
+  unit: "r/min"
+  source: "chosen: breakpoints of the static engine map (Fig 12), dense where the engine start happens"
+static_map_throttles_deg:
+  value: [0, 2, 4, 6, 8, 10, 12, 15, 20, 25, 30, 40, 50, 60, 75, 90]
+  unit: "deg"
+  source: "chosen: breakpoints of the static engine map (Fig 12), dense at part load"
