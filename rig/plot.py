@@ -190,34 +190,40 @@ def parse_ref(text: str) -> _Ref:
     owner, dot, name = s.partition(".")
     if not dot or not owner or not name or "/" in owner:
         form = "node.port" if kind == "node" else "Message.Signal"
-        raise ConfigError(f'plot: series "{text}": expected {form}')
+        raise ConfigError(f'series "{text}": expected {form}')
     return _Ref(kind, owner, name)
 
 
 def _parse_list(items: Iterable[str]) -> tuple[Panel, ...]:
     series = [Series(part.strip()) for item in items for part in item.split(",") if part.strip()]
     if not series:
-        raise ConfigError("plot: no series given")
+        raise ConfigError("no series given to plot")
     for s in series:
         parse_ref(s.ref)  # one-line error now rather than a missing note later
     return (Panel("", "", tuple(series)),)  # split by unit once the units are known
 
 
-def resolve_spec(spec: str | None, run_name: str = "") -> tuple[str, tuple[Panel, ...]]:
-    """(name, panels) of a layout name or a series list; None picks the layout by run name."""
+def resolve_spec(
+    spec: str | None, run_name: str = "", where: str = ""
+) -> tuple[str, tuple[Panel, ...]]:
+    """(name, panels) of a layout name or a series list; None picks the layout by run name.
+
+    ``where`` (the log) prefixes the error when no layout fits the run name.
+    """
     if spec is None or not spec.strip():
         for prefix, layout in AUTO_LAYOUTS:
             if run_name.startswith(prefix):
                 return layout, LAYOUTS[layout]
-        raise ConfigError(
-            f'plot: no layout for run "{run_name or "?"}"; choose one '
+        run_txt = f'run "{run_name}"' if run_name else "a run without a name in its metadata"
+        raise LogError(
+            f"{where + ': ' if where else ''}no plot layout for {run_txt}; choose a layout "
             f"({', '.join(LAYOUTS)}) or list signals/nodes"
         )
     spec = spec.strip()
     if spec in LAYOUTS:
         return spec, LAYOUTS[spec]
-    if "." not in spec:
-        raise ConfigError(f'plot: unknown layout "{spec}" (layouts: {", ".join(LAYOUTS)})')
+    if not any(c in spec for c in ".,:/"):  # a bare word: meant as a layout name
+        raise ConfigError(f'unknown plot layout "{spec}" (layouts: {", ".join(LAYOUTS)})')
     return "", _parse_list([spec])
 
 
@@ -439,7 +445,7 @@ def _matplotlib() -> Any:
         from matplotlib.figure import Figure
     except ImportError:
         raise PlotDependencyError(
-            f"plot: matplotlib is not installed; {INSTALL_HINT} (or pip install matplotlib)"
+            f"plotting needs matplotlib, which is not installed: {INSTALL_HINT}"
         ) from None
     return matplotlib, Figure, FigureCanvasAgg
 
@@ -518,11 +524,11 @@ def build_plot(
     """Read the log and draw the figure (not saved); see the module docstring."""
     name = str(log_path)
     if t_from is not None and t_to is not None and t_to <= t_from:
-        raise ConfigError(f"plot: time window {t_from:g} .. {t_to:g} s is empty")
+        raise ConfigError(f"time window {t_from:g} .. {t_to:g} s is empty")
     info = read_info(log_path)
     run = info.metadata.get("run", {})
     run_name = run.get("name", "")
-    layout, panels = resolve_spec(spec, run_name)
+    layout, panels = resolve_spec(spec, run_name, name)
     if info.start_ns is None:
         raise LogError(f"{name}: no messages in the log, nothing to plot")
     present_topics = {c.topic for c in info.channels if c.count > 0}
@@ -652,8 +658,9 @@ def _save(plot: Plot, out_png: PathLike) -> Path:
         if out.parent and not out.parent.exists():
             out.parent.mkdir(parents=True, exist_ok=True)
         plot.figure.savefig(out, format="png", dpi=DPI)
-    except OSError as exc:
-        raise LogError(f"{out}: cannot write plot: {exc.strerror or exc}") from None
+    except (OSError, ValueError) as exc:  # ValueError: e.g. a NUL byte in the path
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+        raise LogError(f"{out}: cannot write plot: {reason}") from None
     return out
 
 
@@ -700,11 +707,11 @@ def main_plot(
     ]
     try:
         if spec and items:
-            raise ConfigError("plot: give a layout or --signal/--node series, not both")
+            raise ConfigError("give a plot layout or --signal/--node series, not both")
         if items:
             _parse_list(items)
         target = Path(out) if out is not None else Path(path).with_suffix(".png")
-        if target.resolve() == Path(path).resolve():
+        if target.exists() and Path(path).exists() and target.samefile(path):
             raise LogError(f"{path}: output would overwrite the log")
         plot = build_plot(path, spec=",".join(items) if items else spec, t_from=t_from, t_to=t_to)
         try:
