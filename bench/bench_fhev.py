@@ -47,15 +47,19 @@ def plant_rtf(seconds: float, rounds: int = 3) -> float:
     return best
 
 
-def loop_rtf() -> float:
+def scenario_wall_s(config: str, rounds: int = 3) -> float:
+    """Best wall time [s] of a config's whole scenario in virtual time, CAN and MCAP included."""
     from rig.clock import VirtualClock
     from rig.config import load_config
     from rig.loop import Rig
 
-    with tempfile.TemporaryDirectory() as tmp, Rig(load_config(ROOT / "configs" / "fhev_plant.yaml"),
-                                                   clock=VirtualClock(), log_path=Path(tmp) / "b.mcap") as rig:
-        st = rig.run().stats
-    return st.sim_time_ns / st.wall_time_ns
+    best = float("inf")
+    for _ in range(rounds):
+        with tempfile.TemporaryDirectory() as tmp, Rig(load_config(ROOT / "configs" / config),
+                                                       clock=VirtualClock(), log_path=Path(tmp) / "b.mcap") as rig:
+            st = rig.run().stats
+        best = min(best, st.wall_time_ns / 1e9)
+    return best
 
 
 def start_up(cold: bool) -> float:
@@ -71,10 +75,14 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     seconds = 3.0 if quick else 10.0
     start_up(cold=False)  # make sure the cache is warm
     return [
-        {"case": "FHEV plant alone, 1 ms steps, switching HSV", "x real time": plant_rtf(seconds), "goal": ">= 30"},
-        {"case": "fhev_plant config: plant + scripted VCU + CAN + MCAP, virtual", "x real time": loop_rtf(), "goal": "-"},
-        {"case": "start-up to first cycle, numba cache warm [s]", "x real time": start_up(cold=False), "goal": "-"},
-        {"case": "start-up to first cycle, numba cache cold [s]", "x real time": start_up(cold=True), "goal": "-"},
+        {"case": "FHEV plant alone, 1 ms steps, switching HSV [x real time]", "value": plant_rtf(seconds), "goal": ">= 30"},
+        {"case": "fhev_plant 10 s: plant + scripted VCU + CAN + MCAP, virtual [s wall]",
+         "value": scenario_wall_s("fhev_plant.yaml"), "goal": "-"},
+        *([{"case": "fhev_engine_start 10 s: plant + VCU + CAN + MCAP, virtual [s wall]",
+            "value": scenario_wall_s("fhev_engine_start.yaml"), "goal": "<= 0.5"}]
+          if (ROOT / "configs" / "fhev_engine_start.yaml").exists() else []),
+        {"case": "start-up to first cycle, numba cache warm [s]", "value": start_up(cold=False), "goal": "-"},
+        {"case": "start-up to first cycle, numba cache cold [s]", "value": start_up(cold=True), "goal": "-"},
     ]
 
 

@@ -4,6 +4,7 @@
     rig dbc check FILE ...
     rig log info FILE
     rig log export FILE --format csv|candump|asc [-o OUT] [--message NAME ...]
+    rig plot FILE [-o OUT.png] [--layout NAME] [--signal M.S ...] [--node n.port ...] [--from S] [--to S]
 
 Every error the rig raises on purpose is printed as one line ``rig: error: ...`` with exit code 2;
 a run that fails (a node raised, a thread died) exits 1 after its log has been closed.
@@ -66,6 +67,12 @@ def _cmd_log_export(args: argparse.Namespace) -> int:
     return main_export(args.file, args.format, args.output, args.message or None)
 
 
+def _cmd_plot(args: argparse.Namespace) -> int:
+    from rig.plot import main_plot
+
+    return main_plot(args.file, args.output, args.layout, args.signal, args.node, args.t_from, args.t_to)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rig", description="HIL rig controller: CAN (DBC), real-time loop, MCAP logs.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -97,6 +104,16 @@ def build_parser() -> argparse.ArgumentParser:
     le.add_argument("-o", "--output", help="output file (default: beside the log)")
     le.add_argument("--message", action="append", help="only these messages (CSV)")
     le.set_defaults(func=_cmd_log_export)
+
+    pl = sub.add_parser("plot", help="plot a run from its MCAP log (PNG)")
+    pl.add_argument("file")
+    pl.add_argument("-o", "--output", help="PNG path (default: beside the log)")
+    pl.add_argument("--layout", help="fhev_engine_start | emfs_fuel (default: from the run's name)")
+    pl.add_argument("--signal", action="append", help="Message.Signal to plot (repeat)")
+    pl.add_argument("--node", action="append", help="node.port to plot (repeat)")
+    pl.add_argument("--from", dest="t_from", type=float, help="start, s from the log start")
+    pl.add_argument("--to", dest="t_to", type=float, help="end, s from the log start")
+    pl.set_defaults(func=_cmd_plot)
     return p
 
 

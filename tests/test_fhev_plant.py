@@ -84,7 +84,7 @@ def test_open_loop_engine_start_over_can(run: tuple[Any, Path]) -> None:
 
 def test_component_substeps_and_overrides() -> None:
     m = Powertrain({"engine.substep_s": 2e-4, "driveline.vehicle_mass_kg": 1600.0})
-    assert m.he == pytest.approx(2e-4) and m.hi == pytest.approx(1e-4) and m.hh == pytest.approx(2e-5)
+    assert m.he == pytest.approx(2e-4) and m.hi == pytest.approx(1e-4) and m.hh == pytest.approx(4e-5)
     with pytest.raises(ConfigError, match="whole multiple of the coupling step"):
         Powertrain({"engine.substep_s": 2.5e-4})
     with pytest.raises(ConfigError, match="names no component"):

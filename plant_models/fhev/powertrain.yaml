@@ -10,9 +10,9 @@ isg_substep_s:
   unit: "s"
   source: "chosen for real time: the ISG's fastest modes (2500-2720 rad/s) give h|lambda| = 0.27 at 1e-4 s, well inside ODE3's stability bound 2.51; torque within 0.003 Nm of the 2e-5 s default of isg.yaml"
 hydraulics_substep_s:
-  value: 2.0e-5
+  value: 4.0e-5
   unit: "s"
-  source: "chosen for real time: hsv.yaml reports opening/closing times within 0.01 ms at 2e-5 s; cylinder pressure within 0.05 % of the 1e-5 s default over a 60 % duty fill"
+  source: "chosen for real time: over a 0.4 s fill at 60 % duty (switched HSV, 50 Hz) the largest deviation from the 1e-5 s default is 0.023 bar of cylinder pressure, 0.0004 mm of piston and 0.002 mm of ball travel; the stiffest cylinder mode (3.4 kHz) gives h w = 0.85, inside ODE3's stability bound 2.51"
 engine_substep_s:
   value: 5.0e-4
   unit: "s"
