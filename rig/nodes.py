@@ -81,10 +81,29 @@ class Profile(Model):
         return vs[i - 1] + (vs[i] - vs[i - 1]) * (t - t0) / (t1 - t0)
 
     def reset(self) -> None:
+        # per output: the index of the first point after the current time (times only increase
+        # within a run, so each step moves it forward instead of searching the table)
+        self._cursor = {name: 0 for name in self._tables}
+        self._last_t = -math.inf
         for name, (ts, vs, step) in self._tables.items():
             self.outputs[name] = self.value_at(0.0, ts, vs, step)
 
     def step(self, t: float, dt: float) -> None:
         te = t + dt
+        if te < self._last_t:  # time went back (a new run on the same node): search again
+            self._cursor = {name: bisect.bisect_right(tab[0], te) for name, tab in self._tables.items()}
+        self._last_t = te
+        out, cursor = self.outputs, self._cursor
         for name, (ts, vs, step) in self._tables.items():
-            self.outputs[name] = self.value_at(te, ts, vs, step)
+            i = cursor[name]
+            n = len(ts)
+            while i < n and ts[i] <= te:
+                i += 1
+            cursor[name] = i
+            if i == 0:
+                out[name] = vs[0]
+            elif i >= n or step:
+                out[name] = vs[i - 1]
+            else:
+                t0, t1 = ts[i - 1], ts[i]
+                out[name] = vs[i - 1] + (vs[i] - vs[i - 1]) * (te - t0) / (t1 - t0) if t1 > t0 else vs[i]
