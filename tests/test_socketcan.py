@@ -1,0 +1,474 @@
+"""The rig on real SocketCAN: vcan0 in a real Linux kernel.
+
+Deselected by default (marker ``socketcan``). Run them with ``tests/socketcan/run-in-vm``: natively
+where vcan0 exists (``modprobe vcan``, then ``ip link add dev vcan0 type vcan``, ``ip link set
+vcan0 mtu 72 up``), else in a QEMU VM with a Debian kernel (see tests/socketcan/README.md). Every
+test skips, with the reason, where there is no vcan0. Timeouts are generous and checks loose in
+time: in the VM (TCG emulation) importing the rig takes seconds and the 1 ms loop runs late.
+
+* the EMFS fuel loop's plant and ECU roles as separate processes over vcan0, verdicts as in the
+  virtual-bus run (tests/test_two_process.py does the same over udp_multicast);
+* kernel RX filters from the DBC, own-message reception off, error frames and CAN FD frames;
+* can-utils interop: ``candump -L`` captures the rig's frames and they decode with the DBC;
+  frames sent with ``cansend`` (built with rig.codec + rig.e2e) reach the ECU's node;
+* a real-ECU stand-in: the ECU process is SIGKILLed mid-run, the plant notices the RX timeouts
+  and runs on for its configured duration.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import re
+import shutil
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from collections import Counter
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import can
+import pytest
+
+from rig.bus import RigBus, filters_for, open_bus
+from rig.clock import make_clock
+from rig.codec import compile_database
+from rig.config import load_config
+from rig.dbc import load_dbc
+from rig.e2e import E2EReceiver, E2ETransmitter, e2e_spec
+from rig.log.reader import iter_messages, read_info, read_metadata
+from rig.loop import Rig
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "emfs_fuel.yaml"
+DBC = ROOT / "dbc" / "agt1500_emfs.dbc"
+CHANNEL = "vcan0"
+BUS = f"socketcan:{CHANNEL}"
+PROCESS_TIMEOUT_S = 300.0  # a rig process under emulation: ~5-15 s of imports, then its duration
+
+pytestmark = pytest.mark.socketcan
+
+_SIOCGIFFLAGS = 0x8913
+_SIOCGIFMTU = 0x8921
+_IFF_UP = 0x1
+CANFD_MTU = 72
+
+
+def _ifreq(name: str, request: int) -> int:
+    """An ``ifreq`` ioctl on *name* in this process's network namespace: the int it returns."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        reply = fcntl.ioctl(s.fileno(), request, struct.pack("16s16x", name.encode()))
+    return int(struct.unpack_from("i", reply, 16)[0])
+
+
+def vcan0_missing() -> str | None:
+    """Why the tests cannot use vcan0 here, or None when it is there, up and SocketCAN works."""
+    how = (
+        "modprobe vcan && ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up, "
+        "or run tests/socketcan/run-in-vm"
+    )
+    try:
+        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
+    except (OSError, AttributeError) as exc:
+        return f"this kernel has no SocketCAN ({exc}); {how}"
+    if CHANNEL not in {name for _, name in socket.if_nameindex()}:
+        return f"no {CHANNEL} interface here; {how}"
+    if not _ifreq(CHANNEL, _SIOCGIFFLAGS) & _IFF_UP:
+        return f"{CHANNEL} is down; ip link set {CHANNEL} up"
+    return None
+
+
+@pytest.fixture(autouse=True)
+def _vcan0() -> None:
+    reason = vcan0_missing()
+    if reason is not None:
+        pytest.skip(reason)
+
+
+@pytest.fixture
+def fd_vcan0() -> None:
+    mtu = _ifreq(CHANNEL, _SIOCGIFMTU)
+    if mtu != CANFD_MTU:
+        pytest.skip(f"{CHANNEL} has mtu {mtu}, not {CANFD_MTU}: no CAN FD (ip link set {CHANNEL} mtu 72)")
+
+
+@pytest.fixture
+def can_utils() -> None:
+    missing = [tool for tool in ("candump", "cansend") if shutil.which(tool) is None]
+    if missing:
+        pytest.skip(f"can-utils missing ({', '.join(missing)}): apt-get install can-utils")
+
+
+# -- helpers -------------------------------------------------------------------------------------
+def rig_command(role: str, duration_s: float, log: Path) -> list[str]:
+    return [
+        sys.executable, "-m", "rig", "run", str(CONFIG), "--role", role, "--clock", "wall",
+        "--bus", BUS, "--duration", str(duration_s), "--log", str(log),
+    ]  # fmt: skip
+
+
+def start(argv: list[str], out: Path) -> subprocess.Popen[bytes]:
+    with out.open("wb") as f:
+        return subprocess.Popen(argv, cwd=str(ROOT), stdout=f, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+
+
+def finish(proc: subprocess.Popen[bytes], out: Path, timeout: float = PROCESS_TIMEOUT_S) -> str:
+    """Wait for *proc* (killed after *timeout*); its output."""
+    try:
+        proc.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        proc.wait()
+    return out.read_text(errors="replace")
+
+
+def node_values_at(path: Path, node: str, t_s: float) -> dict[str, float]:
+    """The node's logged values at ``t_s`` after the start of its log (as in test_two_process)."""
+    start_ns = read_info(path).start_ns
+    assert start_ns is not None
+    last: dict[str, float] = {}
+    for _, log_ns, msg in iter_messages(path, [f"/nodes/{node}"]):
+        if log_ns - start_ns > t_s * 1e9:
+            break
+        last = msg
+    return last
+
+
+def events(path: Path) -> list[tuple[int, dict[str, Any]]]:
+    return [(log_ns, msg) for _, log_ns, msg in iter_messages(path, ["/rig/events"])]
+
+
+def run_stats(path: Path) -> dict[str, Any]:
+    import json
+
+    return {k: json.loads(v) for k, v in read_metadata(path)["run_stats"].items()}
+
+
+def wall_rig(roles: list[str], log: Path | bool) -> Rig:
+    return Rig(load_config(CONFIG), roles=roles, clock=make_clock("wall"), bus=BUS, log_path=log)
+
+
+def dbc_ids(receiver: str) -> set[tuple[int, bool]]:
+    """(frame id, extended) of the DBC messages *receiver* reads."""
+    db = load_dbc(DBC)
+    return {(m.frame_id, m.is_extended_frame) for m in db.messages if receiver in m.receivers}
+
+
+def raw_arrivals(bus: RigBus, quiet_s: float = 0.5) -> list[can.Message]:
+    """Everything the kernel delivers to the socket (python-can's own recv, no Python filtering),
+    until nothing comes for *quiet_s*."""
+    frames: list[can.Message] = []
+    while True:
+        msg, _ = bus.raw._recv_internal(timeout=quiet_s)
+        if msg is None:
+            return frames
+        frames.append(msg)
+
+
+def frame(ident: int, extended: bool = False, data: bytes = b"\x01\x02\x03\x04\x05\x06\x07\x08") -> can.Message:
+    return can.Message(arbitration_id=ident, is_extended_id=extended, data=data)
+
+
+# -- two processes over vcan0 --------------------------------------------------------------------
+def test_plant_and_ecu_processes_close_the_loop_over_vcan0(tmp_path: Path) -> None:
+    plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
+    plant = start(rig_command("plant", 6, plant_log), tmp_path / "plant.out")
+    ecu = start(rig_command("ecu", 6, ecu_log), tmp_path / "ecu.out")
+    outputs = [finish(plant, tmp_path / "plant.out"), finish(ecu, tmp_path / "ecu.out")]
+    for proc, text in zip((plant, ecu), outputs, strict=True):
+        assert proc.returncode == 0, text[-3000:]
+        assert "on socketcan:vcan0" in text
+    fms = node_values_at(plant_log, "fms", 5.0)
+    decu = node_values_at(ecu_log, "decu", 5.0)
+    # the virtual-bus verdicts: PLA 10 deg -> 180 PPH ground idle, no fault (test_two_process.py)
+    assert decu["demand_pph"] == pytest.approx(180.0)
+    assert fms["flow_pph"] == pytest.approx(180.0, abs=2.0)
+    assert decu["fault"] == 0
+    for log in (plant_log, ecu_log):
+        counts = {c.topic: c.count for c in read_info(log).channels}
+        assert counts["/can/rx"] > 500 and counts["/can/tx"] > 500
+        stats = run_stats(log)
+        assert stats["decode_errors"] == 0 and "CRC_ERROR" not in stats["e2e_errors"], stats
+
+
+# -- kernel filters, own messages, error and FD frames -------------------------------------------
+def test_kernel_rx_filters_from_the_dbc_really_filter() -> None:
+    wanted = dbc_ids("EMFS")  # what the EMFS (the plant) reads: DECU_ActuatorCmd, DECU_FuelCmd
+    everything = {(m.frame_id, m.is_extended_frame) for m in load_dbc(DBC).messages}
+    assert wanted and wanted < everything
+    others = [(0x000, False), (0x7FF, False), (0x102, True), (0x1FFFFFFF, True), (0x55, False)]
+    with open_bus(BUS) as tx, open_bus(BUS) as rx:
+        rx.set_filters(filters_for(wanted))
+        assert rx.kernel_filtering
+        for ident, extended in [*sorted(everything), *others]:
+            tx.send(frame(ident, extended))
+        got = raw_arrivals(rx)  # below RigBus: what the kernel let through
+        assert sorted((m.arbitration_id, m.is_extended_id) for m in got) == sorted(wanted)
+
+        rx.set_filters([])  # receive nothing
+        for ident, extended in [*sorted(everything), *others]:
+            tx.send(frame(ident, extended))
+        time.sleep(0.3)
+        assert rx.drain() == []
+        assert [m.arbitration_id for m in raw_arrivals(rx, 0.2)] in ([], [0x1FFFFFFF])
+
+        rx.set_filters(None)  # everything again
+        for ident, extended in others:
+            tx.send(frame(ident, extended))
+        got = raw_arrivals(rx)
+        assert [(m.arbitration_id, m.is_extended_id) for m in got] == others
+
+
+def test_own_messages_are_not_received_unless_asked() -> None:
+    with open_bus(BUS) as a, open_bus(BUS) as b, open_bus(BUS, receive_own_messages=True) as c:
+        a.send(frame(0x123))
+        c.send(frame(0x124))
+        time.sleep(0.3)
+        # (python-can marks every frame sent on this host is_rx=False: MSG_DONTROUTE)
+        assert [m.arbitration_id for m in a.drain()] == [0x124]  # default: not its own 0x123
+        assert [m.arbitration_id for m in b.drain()] == [0x123, 0x124]
+        assert [m.arbitration_id for m in c.drain()] == [0x123, 0x124]  # asked: its own 0x124 too
+
+
+def test_error_frames_pass_the_kernel_filters_and_reach_the_rig() -> None:
+    error = can.Message(
+        arbitration_id=0x004,  # CAN_ERR_CRTL: controller problems
+        is_error_frame=True,
+        data=bytes([0, 0x04, 0, 0, 0, 0, 0, 0]),  # CAN_ERR_CRTL_RX_WARNING
+    )
+    with open_bus(BUS) as tx, open_bus(BUS, can_filters=filters_for(dbc_ids("EMFS"))) as rx:
+        assert rx.kernel_filtering
+        tx.send(error)
+        got = rx.recv(2.0)
+        assert got is not None and got.is_error_frame and got.arbitration_id == 0x004
+        assert bytes(got.data) == bytes(error.data)
+
+    # the rig's loop counts it (and logs an error_frame event), with the role's kernel filters set
+    with wall_rig(["plant"], False) as rig:
+        sender = threading.Timer(0.5, lambda: _send_once(error))
+        sender.start()
+        try:
+            result = rig.run(1_500_000_000)
+        finally:
+            sender.join()
+    assert result.stats.error_frames == 1
+
+
+def _send_once(msg: can.Message) -> None:
+    with open_bus(BUS) as tx:
+        tx.send(msg)
+
+
+def test_can_fd_frames_pass_through(fd_vcan0: None) -> None:
+    payload = bytes(range(64))
+    with (
+        open_bus(f"{BUS} fd=true") as tx,
+        open_bus(BUS, fd=True) as rx,
+        open_bus(BUS) as classic,
+    ):
+        assert tx.is_fd and rx.is_fd and not classic.is_fd
+        tx.send(can.Message(arbitration_id=0x18DAF110, is_extended_id=True, data=payload, is_fd=True,
+                            bitrate_switch=True))
+        tx.send(can.Message(arbitration_id=0x321, data=b"\xaa" * 8))  # classic on the FD socket
+        got = [rx.recv(2.0), rx.recv(2.0)]
+        assert got[0] is not None and got[0].is_fd and got[0].bitrate_switch
+        assert got[0].arbitration_id == 0x18DAF110 and bytes(got[0].data) == payload
+        assert got[1] is not None and not got[1].is_fd and got[1].arbitration_id == 0x321
+        # a classic socket never sees the FD frame, only the classic one
+        assert [m.arbitration_id for m in raw_arrivals(classic, 0.3)] == [0x321]
+
+
+# -- can-utils interop -----------------------------------------------------------------------------
+_CANDUMP_LINE = re.compile(r"\((?P<ts>\d+\.\d+)\) (?P<bus>\S+) (?P<id>[0-9A-F]+)#(?P<data>[0-9A-F]*)$")
+
+
+def candump_frames(text: str) -> list[tuple[int, bool, bytes]]:
+    frames = []
+    for line in text.splitlines():
+        match = _CANDUMP_LINE.match(line.strip())
+        if match is not None and match["bus"] == CHANNEL:
+            frames.append((int(match["id"], 16), len(match["id"]) == 8, bytes.fromhex(match["data"])))
+    return frames
+
+
+class Candump:
+    """A running ``candump -L vcan0`` and the lines it printed so far."""
+
+    def __init__(self) -> None:
+        self.proc = subprocess.Popen(["candump", "-L", CHANNEL], stdout=subprocess.PIPE, text=True, bufsize=1)
+        self.lines: list[str] = []
+        self.probed = threading.Event()
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
+
+    def _read(self) -> None:
+        assert self.proc.stdout is not None
+        for line in self.proc.stdout:
+            self.lines.append(line)
+            if " 7AB#" in line:
+                self.probed.set()
+
+    def stop(self) -> None:
+        self.proc.send_signal(signal.SIGINT)
+        try:
+            self.proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            self.proc.wait()
+        self.reader.join(timeout=10)
+
+
+@pytest.fixture
+def candump() -> Iterator[Candump]:
+    """``candump -L vcan0`` running and verifiably capturing (a probe frame 0x7AB came back)."""
+    dump = Candump()
+    try:
+        with open_bus(BUS) as probe:
+            deadline = time.monotonic() + 60
+            while not dump.probed.is_set() and time.monotonic() < deadline:
+                probe.send(frame(0x7AB, data=b"probe"))
+                dump.probed.wait(0.5)
+        assert dump.probed.is_set(), "candump captured nothing within 60 s"
+        yield dump
+    finally:
+        dump.stop()
+
+
+def test_candump_captures_the_rigs_frames_and_they_decode_with_the_dbc(
+    can_utils: None, candump: Candump, tmp_path: Path
+) -> None:
+    log = tmp_path / "plant.mcap"
+    with wall_rig(["plant"], log) as rig:
+        rig.run(2_000_000_000)
+    time.sleep(1.0)  # let candump print the last frames
+    dumped = [f for f in candump_frames("".join(candump.lines)) if f[0] != 0x7AB]
+    db = load_dbc(DBC)  # a cantools Database
+    compiled = compile_database(load_dbc(DBC))
+    by_name: dict[str, list[dict[str, Any]]] = {}
+    receivers: dict[int, E2EReceiver] = {}
+    statuses: Counter[str] = Counter()
+    for ident, extended, data in dumped:
+        assert not extended
+        message = db.get_message_by_frame_id(ident)  # KeyError: a frame not in the DBC
+        decoded: dict[str, Any] = dict(db.decode_message(ident, data, decode_choices=False))  # type: ignore[arg-type]
+        cm = compiled.get_message_by_name(message.name)
+        assert cm.decode(data) == pytest.approx(decoded)  # the rig's codec agrees with cantools
+        if ident not in receivers:
+            spec = e2e_spec(cm)
+            assert spec is not None
+            receivers[ident] = E2EReceiver(cm, spec)
+        statuses[receivers[ident].check(data).name] += 1
+        by_name.setdefault(message.name, []).append(decoded)
+    # the plant role sends EMFS_Fuel (fms) and RIG_Operator (operator) and its rest bus
+    assert set(by_name) == {"EMFS_Fuel", "RIG_Operator", "EMFS_Actuators", "EMFS_Supply"}
+    assert set(statuses) <= {"OK", "INITIAL"} and statuses["INITIAL"] == 4
+    assert len(by_name["EMFS_Fuel"]) >= 150  # 10 ms cycle, 2 s
+    assert all(d["SupplyPressure"] == pytest.approx(9.0) for d in by_name["EMFS_Supply"])
+    assert all(d["IGV_Position"] == pytest.approx(30.0) for d in by_name["EMFS_Actuators"])
+    assert by_name["RIG_Operator"][0]["PowerLeverAngle"] == pytest.approx(10.0)
+    assert by_name["RIG_Operator"][-1]["EngineRunRequest"] == 1
+    # exactly the frames the rig logged as sent, in order
+    sent = [(m["id"], m["extended"], m["data"]) for _, _, m in iter_messages(log, ["/can/tx"])]
+    assert dumped == sent
+
+
+def test_cansend_frames_reach_the_rigs_nodes(can_utils: None, tmp_path: Path) -> None:
+    compiled = compile_database(load_dbc(DBC))
+    operator = compiled.get_message_by_name("RIG_Operator")
+    spec = e2e_spec(operator)
+    assert spec is not None
+    protect = E2ETransmitter(operator, spec)
+    frames = [protect.encode({"PowerLeverAngle": 42.0, "EngineRunRequest": 1}) for _ in range(60)]
+    run_s, send_until_s = 6.0, 4.0  # cansend stops 2 s before the rig: its RX timeout must fire
+    sent: list[bytes] = []
+
+    def send_all(t0: float) -> None:
+        time.sleep(0.5)
+        for data in frames:
+            if time.monotonic() - t0 > send_until_s:
+                break
+            subprocess.run(["cansend", CHANNEL, f"{operator.frame_id:03X}#{data.hex().upper()}"], check=True)
+            sent.append(data)
+            time.sleep(0.01)  # RIG_Operator: 20 ms cycle; one cansend takes a few ms (more in the VM)
+
+    log = tmp_path / "ecu.mcap"
+    with wall_rig(["ecu"], log) as rig:
+        sender = threading.Thread(target=send_all, args=(time.monotonic(),))
+        sender.start()
+        try:
+            result = rig.run(int(run_s * 1e9))
+        finally:
+            sender.join()
+    assert len(sent) >= 10, f"only {len(sent)} frames sent with cansend in {send_until_s} s"
+    rx = [m for _, _, m in iter_messages(log, ["/can/rx"]) if m["id"] == operator.frame_id]
+    assert [m["data"] for m in rx] == sent  # every cansend frame arrived, unchanged
+    assert result.stats.e2e["CRC_ERROR"] == 0 and result.stats.e2e["OK"] == len(sent) - 1
+    decoded = [m for _, _, m in iter_messages(log, ["/signals/RIG_Operator"])]
+    assert len(decoded) == len(sent)  # passed E2E and decoded: logged as received signals
+    assert all(d["PowerLeverAngle"] == pytest.approx(42.0) and d["EngineRunRequest"] == 1 for d in decoded)
+    decu = [m for _, _, m in iter_messages(log, ["/nodes/decu"])]
+    assert 1 in {m["mode"] for m in decu}  # RUN: the run request arrived
+    # the demand ramps towards the PLA 42 deg schedule point (416 PPH), above the 180 PPH that an
+    # invalid PLA would hold it at
+    assert max(m["demand_pph"] for m in decu) > 200.0
+    kinds = [(e["kind"], e.get("message")) for _, e in events(log)]
+    assert ("timeout", "RIG_Operator") in kinds  # and the rig noticed when cansend stopped
+
+
+# -- a real ECU stand-in: killed mid-run -----------------------------------------------------------
+def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
+    plant_s = 15.0
+    plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
+    fuel_cmd = load_dbc(DBC).get_message_by_name("DECU_FuelCmd")
+    fuel = load_dbc(DBC).get_message_by_name("EMFS_Fuel")
+    with open_bus(BUS, can_filters=filters_for([(fuel_cmd.frame_id, False), (fuel.frame_id, False)])) as watch:
+        plant = start(rig_command("plant", plant_s, plant_log), tmp_path / "plant.out")
+        ecu = start(rig_command("ecu", 120, ecu_log), tmp_path / "ecu.out")
+        try:
+            # wait until both roles have been on the bus for 2 s
+            first: dict[int, float] = {}
+            deadline = time.monotonic() + PROCESS_TIMEOUT_S
+            while time.monotonic() < deadline and plant.poll() is None:
+                msg = watch.recv(0.5)
+                if msg is not None:
+                    first.setdefault(msg.arbitration_id, time.monotonic())
+                if len(first) == 2 and time.monotonic() - max(first.values()) > 2.0:
+                    break
+            assert len(first) == 2, f"not both roles on the bus: {first}"
+            kill_ns = time.time_ns()
+            ecu.send_signal(signal.SIGKILL)
+            ecu.wait(timeout=30)
+            after = Counter(m.arbitration_id for m in _frames_for(watch, 1.5))
+        finally:
+            if ecu.poll() is None:
+                ecu.kill()
+                ecu.wait()
+        out = finish(plant, tmp_path / "plant.out")
+    assert ecu.returncode == -signal.SIGKILL
+    assert plant.returncode == 0, out[-3000:]
+    assert after[fuel_cmd.frame_id] == 0 and after[fuel.frame_id] > 50  # the plant runs on
+
+    timeouts = [(ns, e) for ns, e in events(plant_log) if e["kind"] == "timeout" and ns > kill_ns]
+    assert [e["message"] for _, e in timeouts] == ["DECU_FuelCmd"], timeouts
+    assert not [e for ns, e in events(plant_log) if e["kind"] == "timeout_end" and ns > kill_ns]
+    stats = run_stats(plant_log)
+    assert stats["timeouts"] >= 1 and stats["stopped_by"] == "duration"
+    assert stats["cycles"] == int(plant_s * 1000)  # its whole configured duration (1 ms period)
+    # EMFS_Fuel went on being sent until the end of the plant's run
+    last_tx = max(ns for _, ns, m in iter_messages(plant_log, ["/can/tx"]) if m["id"] == fuel.frame_id)
+    assert last_tx > timeouts[0][0]  # the killed ECU's own log is incomplete: not read
+
+
+def _frames_for(bus: RigBus, seconds: float) -> list[can.Message]:
+    frames: list[can.Message] = []
+    end = time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0:
+        msg = bus.recv(left)
+        if msg is not None:
+            frames.append(msg)
+    return frames
