@@ -47,8 +47,9 @@ Speeds and their derivatives come from alpha-beta trackers of ``ISG_SpeedActual`
 value); the engine and clutch torques get a rate estimate the same way, which the ISG command
 uses as a lead (``torque_lead_s``) over the CAN and inverter delays.
 
-Safety: during a start (and in engine drive) a timeout or E2E error (``Message.$valid``) of any
-message the strategy depends on, an ISG fault, a clutch that does not fill or slips once locked,
+Safety: during a start (and in engine drive) a timeout (``Message.$timeout``, the rig's RX timeout)
+or an E2E error (``Message.$valid`` = 0 for ``e2e_error_debounce_s``: one corrupted or lost frame
+is skipped, the last good values held) of any message the strategy depends on, an ISG fault, a clutch that does not fill or slips once locked,
 an engine that does not fire within ``ignition_timeout_s``, a driver cancel or a start that does
 not complete within ``start_timeout_s`` aborts it: reversing valve on and HSV duty 0 (clutch
 open), fuel and ignition off, throttle closed, back to electric drive; ``VCU_AbortReason`` says
@@ -333,6 +334,7 @@ class EngineStartVCU(Model):
         self.piston_beta = n("piston_filter_beta", minimum=0.0, maximum=2.0)
         # supervision
         self.start_timeout = n("start_timeout_s", **pos)
+        self.e2e_debounce = n("e2e_error_debounce_s", **pos)
         self.ignition_timeout = n("ignition_timeout_s", **pos)
         self.release_done_bar = n("release_done_bar", **pos)
         self.release_done_mm = n("release_done_mm", **pos)
@@ -350,6 +352,7 @@ class EngineStartVCU(Model):
         self.throttle_pi = PI(self.th_kp, self.th_ti, 0.0, THROTTLE_DBC)
         self._pressures: deque[float] = deque(maxlen=self.p_filter_n)
         self._counters = {m: math.nan for m in ("isg", "engine", "clutch")}
+        self._invalid_since = dict.fromkeys(MESSAGES, math.inf)
         self.phase = PHASE_INACTIVE
         self.fill_stage = FILL_FAST
         self.abort_reason = ABORT_NONE
@@ -406,6 +409,11 @@ class EngineStartVCU(Model):
         if u["driver_valid"] >= 0.5:
             self.t_req = u["torque_request_nm"]
             self.mode_req = round(u["mode_request"])
+        for name in MESSAGES:  # since when each message has been invalid (E2E) without timing out
+            if u[f"{name}_valid"] >= 0.5 or u[f"{name}_timeout"] >= 0.5:
+                self._invalid_since[name] = math.inf
+            elif math.isinf(self._invalid_since[name]):
+                self._invalid_since[name] = t
         new_isg, new_engine = self._new_frame("isg"), self._new_frame("engine")
         if new_isg:
             self.isg_speed.update(u["isg_speed_rpm"] / RPM, t)
@@ -454,8 +462,10 @@ class EngineStartVCU(Model):
         """The first reason to abort now, or ABORT_NONE."""
         u = self.inputs
         for name in MESSAGES:
-            if u[f"{name}_valid"] < 0.5:
-                return ABORT_SIGNAL_TIMEOUT if u[f"{name}_timeout"] >= 0.5 else ABORT_E2E_ERROR
+            if u[f"{name}_timeout"] >= 0.5:
+                return ABORT_SIGNAL_TIMEOUT
+            if t - self._invalid_since[name] >= self.e2e_debounce - 1e-9:
+                return ABORT_E2E_ERROR
         if round(u["isg_state"]) == ISG_FAULT:
             return ABORT_ISG_FAULT
         if self.phase == PHASE_ENGINE:

@@ -68,9 +68,9 @@ pressure_kp:
   unit: "bar/bar"
   source: "chosen: pressure PI around the eq 9 inverse feed-forward (which linearises the valve, loop gain ~1 per bar); 0.5 keeps the loop stable with the ~20 ms of CAN, PWM averaging and valve delay"
 pressure_ti_s:
-  value: 0.04
+  value: 0.08
   unit: "s"
-  source: "chosen: integral time of the pressure PI (removes the leakage offset of the feed-forward within ~0.1 s)"
+  source: "chosen: integral time of the pressure PI, ~4x the loop's ~20 ms delay (frame age, 20 ms average, valve lag): removes the feed-forward's leakage offset without overshooting at the end of a torque ramp (0.04 s overshot by 0.9 bar = 11 Nm)"
 pressure_integral_max_bar:
   value: 3.0
   unit: "bar"
@@ -229,9 +229,9 @@ isg_torque_rate_nm_per_s:
   unit: "Nm/s"
   source: "chosen: ISG torque request slew limit; well above the compensation's needs (< 1000 Nm/s), stops command steps"
 torque_lead_s:
-  value: 0.02
+  value: 0.03
   unit: "s"
-  source: "chosen: lead on the measured clutch and engine torques in the ISG target (T + lead dT/dt): the ISG torque lags the request by ~11 ms (t90 25 ms, seed 000 sec. 3.2) plus ~5-10 ms of CAN"
+  source: "chosen: lead on the measured clutch and engine torques in the ISG target (T + lead dT/dt) over the delays between a torque change and the ISG's answer: ISG torque lag ~11 ms (t90 25 ms, seed 000 sec. 3.2), VCU_ISGCmd cycle and frame ages ~10 ms, the 20 ms pressure average 7.5 ms"
 # --- signal processing -------------------------------------------------------------------------
 piston_filter_alpha:
   value: 0.6
@@ -262,6 +262,10 @@ start_timeout_s:
   value: 3.0
   unit: "s"
   source: "chosen: a start not finished within 3 s of the request aborts (StartTimeout); 2.4 x the seed's simulated 1.26 s, 1.4 x its bench 2.1 s"
+e2e_error_debounce_s:
+  value: 0.015
+  unit: "s"
+  source: "chosen: a message the start depends on that fails its E2E check (CRC, sequence) for 15 ms aborts (E2E_Error): one bad frame of a 10 ms message (invalid for ~10 ms, its last good values held) is tolerated, two in a row are not; timeouts are debounced by the rig's RX timeout (3 cycles)"
 ignition_timeout_s:
   value: 0.5
   unit: "s"
