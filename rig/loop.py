@@ -81,6 +81,7 @@ class RunStats:
     overruns: int = 0
     late_over_500us: int = 0
     frames_in: int = 0
+    frames_in_local: int = 0  # of frames_in: sent by another role of this process (logged once, at TX)
     frames_out: int = 0
     frames_unknown: int = 0
     frames_ignored: int = 0
@@ -106,6 +107,7 @@ class RunStats:
             "overruns": self.overruns,
             "late_over_500us_per_10k": (1e4 * self.late_over_500us / self.cycles) if self.cycles else 0.0,
             "frames_in": self.frames_in,
+            "frames_in_local": self.frames_in_local,
             "frames_out": self.frames_out,
             "frames_unknown": self.frames_unknown,
             "frames_ignored": self.frames_ignored,
@@ -126,7 +128,7 @@ class RunStats:
             f"   >500us per 10k: {s['late_over_500us_per_10k']:.1f}",
             f"exec us      p50 {ex['p50']:8.1f}  p99 {ex['p99']:8.1f}  p99.9 {ex['p99.9']:8.1f}  max {ex['max']:8.1f}"
             f"   overruns: {s['overruns']}",
-            f"frames in {s['frames_in']} (not used here {s['frames_ignored']}, not in the DBC {s['frames_unknown']})"
+            f"frames in {s['frames_in']} (from roles of this process {s['frames_in_local']}, not used here {s['frames_ignored']}, not in the DBC {s['frames_unknown']})"
             f"  out {s['frames_out']}  error frames "
             f"{s['error_frames']}  decode errors {s['decode_errors']}  E2E errors {s['e2e_errors'] or 0}  "
             f"timeouts {s['timeouts']}",
@@ -395,6 +397,7 @@ class Rig:
             if role.bus.kernel_filtering:  # below Python: frames this role does not read never arrive
                 role.bus.set_filters(filters_for(role.rx.keys()))
         self._tx_owner = tx_owner
+        self._local_tx_ids = {(self.messages[m].frame_id, self.messages[m].is_extended_frame) for m in local_tx}
 
     def _open_log(self, log_path: str | Path | bool | None) -> None:
         cfg = self.config
@@ -610,7 +613,9 @@ class Rig:
         stats.frames_in += 1
         log = self._log
         data = bytes(frame.data)
-        if log is not None:
+        if key in self._local_tx_ids and not frame.is_error_frame:
+            stats.frames_in_local += 1  # already on /can/tx: the log holds each bus frame once
+        elif log is not None:
             log.frame(log_ns, "rx", frame.arbitration_id, data, is_extended=frame.is_extended_id, is_fd=frame.is_fd,
                       is_error=frame.is_error_frame, is_remote=frame.is_remote_frame,
                       bitrate_switch=frame.bitrate_switch, channel=role.name)

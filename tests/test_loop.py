@@ -65,7 +65,9 @@ def test_log_matches_run_statistics(demo: tuple[Any, Path]) -> None:
     info = read_info(result.log_path)
     counts = {c.topic: c.count for c in info.channels}
     assert counts["/can/tx"] == result.stats.frames_out
-    assert counts["/can/rx"] == result.stats.frames_in
+    # frames between the two roles of this process are logged once, on /can/tx
+    assert counts.get("/can/rx", 0) == result.stats.frames_in - result.stats.frames_in_local
+    assert result.stats.frames_in_local == result.stats.frames_in > 0
     # plain mcap reader agrees
     with open(result.log_path, "rb") as f:
         summary = make_reader(f).get_summary()
