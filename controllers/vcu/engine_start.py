@@ -7,25 +7,29 @@ the DBC's resolution and cycle times, and every estimate below is made from thos
 Phases (``VCU_Status.VCU_StartPhase``), seed 000 section 5.2:
 
 1. electric drive: ISG target ``T_m = T_req + J_driven dw_m`` (eq 16);
-2. clutch fill: on ``Drv_ModeRequest = EngineStart`` the HSV fills the clutch cylinder (fast fill
-   at full duty, then a slow approach of the kiss point on piston-displacement feedback) and the
-   clutch torque is ramped up; while it is below the engine's drag torque the crankshaft stands
-   still and ``T_m = T_req + T_c0 + J_driven dw_m`` (eq 17);
-3. cranking: the clutch torque is held at the cranking torque, the engine turns,
+2. clutch fill: on ``Drv_ModeRequest = EngineStart`` the HSV fills the clutch cylinder: a servo
+   on the piston displacement (``Clutch_PistonPosition``, predicted over the command delay) sets
+   the piston speed ``(x_target - x_pred) / tau``, at least a slow kiss-point approach speed, as a
+   flow through the valve (eq 9); saturated at full duty it is the fast fill. Once the plates
+   touch, the clutch torque is ramped up; while it is below the engine's drag torque the
+   crankshaft stands still and ``T_m = T_req + T_c0 + J_driven dw_m`` (eq 17);
+3. cranking: the clutch torque goes on to the cranking torque, the engine turns,
    ``T_m = T_req + T_ef + J_driven dw_m + J_driving dw_e`` (eq 18); since the crankshaft balance
    (eq 14) gives the clutch torque ``T_c0 = T_ef + J_driving dw_e``, eq 18 is eq 17 with the clutch
    torque seen from the engine side. The VCU uses the pressure-based ``T_c0`` (it leads, the
    engine-side form lags by the speed-derivative filter); ``clutch_torque_engine_side_weight``
    blends in eq 18 as printed;
 4. at ``ignition_speed_rpm`` (800 r/min) ignition and fuel on (``VCU_EngineCmd``); the engine's
-   own torque now accelerates it, so the clutch torque needed to synchronise it with the ISG falls
-   as the engine torque rises and the ISG torque falls with it (eq 19): the clutch torque follows
-   the synchronisation law ``T_c = J_driving (dw_m + max(slip / tau_sync, a_min)) - T_e``, i.e. the
-   slip closes exponentially so that it reaches zero with a small slope;
-5. below ``lock_slip_rpm`` (50 r/min, calibratable) the slip is closed at the constant rate
-   ``lock_closing_accel_radps2`` ("as quickly as possible", bounded by the torque step
-   ``J_driving x rate`` the lock puts on the driveline); once locked, the pressure goes to the
-   supply pressure, and the ISG fills the gap while the engine takes over the demand (eq 20):
+   own torque now accelerates it too, so the clutch torque that synchronises it with the ISG falls
+   as the engine torque rises, and the ISG torque with it (eq 19):
+   ``T_c = J_driving (dw_m + c(s)) - T_e`` closes the slip ``s`` at the rate
+   ``c(s) = sqrt(c_end^2 + 2 rho s)``, the fastest from which the rate-limited clutch torque
+   (``rho = margin x rate / J_driving``) still brings the closing rate down to ``c_end`` at ``s = 0``
+   ("braking distance"): the slip reaches zero with a small, known slope;
+5. below ``lock_slip_rpm`` (50 r/min, calibratable) the same law closes the last of the slip in a
+   few tens of ms ("as quickly as possible", bounded by the torque step ``J_driving c_end`` the lock
+   puts on the driveline); once the lock is seen, the pressure goes to the supply pressure and the
+   ISG fills the gap while the engine takes over the demand (eq 20):
    ``T_m = T_req - T_e + (J_driven + J_driving) dw_m``;
 6. engine drive: the engine alone delivers ``T_req`` through the throttle (feed-forward torque
    map + PI on ``Eng_Torque``), the ISG torque goes to zero.
@@ -47,14 +51,15 @@ Speeds and their derivatives come from alpha-beta trackers of ``ISG_SpeedActual`
 value); the engine and clutch torques get a rate estimate the same way, which the ISG command
 uses as a lead (``torque_lead_s``) over the CAN and inverter delays.
 
-Safety: during a start (and in engine drive) a timeout (``Message.$timeout``, the rig's RX timeout)
-or an E2E error (``Message.$valid`` = 0 for ``e2e_error_debounce_s``: one corrupted or lost frame
-is skipped, the last good values held) of any message the strategy depends on, an ISG fault, a clutch that does not fill or slips once locked,
-an engine that does not fire within ``ignition_timeout_s``, a driver cancel or a start that does
-not complete within ``start_timeout_s`` aborts it: reversing valve on and HSV duty 0 (clutch
-open), fuel and ignition off, throttle closed, back to electric drive; ``VCU_AbortReason`` says
-why. A new start needs the request to drop and come back. Every command is limited to its DBC
-range and rate-limited.
+Safety: during a start (and in engine drive) a timeout (``Message.$timeout``, the rig's RX
+timeout) or an E2E error (``Message.$valid`` = 0 for ``e2e_error_debounce_s``: one corrupted or
+lost frame is skipped, its last good values held) of any message the strategy depends on, an ISG
+fault, a clutch that does not fill or slips once locked, an engine that does not fire within
+``ignition_timeout_s``, a driver cancel or a start that does not complete within
+``start_timeout_s`` aborts it: reversing valve on and HSV duty 0 (clutch open), fuel and ignition
+off, throttle closed, back to electric drive (the ISG compensating the releasing clutch);
+``VCU_AbortReason`` says why. A new start needs the request to drop and come back. Every command is
+limited to its DBC range and rate-limited.
 
 Not implemented: an engine stop (engine drive -> electric drive on request) and the start from
 standstill; in engine drive a request for electric drive is ignored.
@@ -500,8 +505,8 @@ class EngineStartVCU(Model):
         wants_start = req in (MODE_ENGINE_START, MODE_ENGINE)
         if self.releasing and self.p_meas <= self.release_done_bar and self.x_piston <= self.release_done_mm:
             self.releasing = False
-        if self.locked and (abs(self.slip) > self.slip_fault_rpm or (self.releasing and not self._in_contact())):
-            self.locked = False
+        if self.locked and self.releasing and (abs(self.slip) > 5.0 * self.locked_slip_rpm or not self._in_contact()):
+            self.locked = False  # released after an abort (a locked clutch that slips otherwise is a ClutchFault)
         if self.phase in (PHASE_INACTIVE, PHASE_ELECTRIC):
             self.phase = PHASE_INACTIVE if req == MODE_STANDBY else PHASE_ELECTRIC
             if not wants_start:
@@ -515,6 +520,7 @@ class EngineStartVCU(Model):
                 self.abort_reason = ABORT_NONE
                 self.tc_ref = 0.0
                 self.lock_count = 0
+                self.locked = False
                 self.handover_since = math.nan
                 self.pressure_pi.integral = 0.0
                 self.throttle_pi.integral = 0.0

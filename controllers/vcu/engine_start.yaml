@@ -86,7 +86,7 @@ fill_target_beyond_mm:
 fill_time_constant_s:
   value: 0.025
   unit: "s"
-  source: "chosen: fill servo v_ref = (x_target - x_pred) / 0.025 s (saturated at fast_fill_duty_pct: the fast fill); ~2x the ~12 ms of measurement, command and valve delay, so the piston decelerates onto the plates without overshoot"
+  source: "chosen: fill servo v_ref = (x_target - x_pred) / 0.025 s, saturated at fast_fill_duty_pct (the fast fill); with the 20 ms prediction the piston decelerates onto the plates without overshoot"
 fill_prediction_s:
   value: 0.02
   unit: "s"
@@ -94,7 +94,7 @@ fill_prediction_s:
 approach_speed_mm_per_s:
   value: 1.0
   unit: "mm/s"
-  source: "chosen: minimum piston speed of the kiss-point approach; at the plates the pack compliance (A_p^2 / k_pack) turns it into a pressure rise A_p v / C = 0.4 bar/ms per mm/s of piston speed... i.e. ~500 Nm/s of clutch torque at 1 mm/s, the same as the torque ramp that follows"
+  source: "chosen: minimum piston speed of the kiss-point approach; once the plates touch, the pack compliance (VCU estimate A_p^2 / k_pack = 5e-13 m^3/Pa, pack 8 kN/mm) turns a piston speed v into a pressure rise A_p v / C = 39 bar/s per mm/s, i.e. ~480 Nm/s of clutch torque at 1 mm/s: the same as the torque ramp that follows"
 fill_timeout_s:
   value: 0.4
   unit: "s"
