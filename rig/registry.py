@@ -18,6 +18,7 @@ BUILTIN_MODELS: dict[str, str] = {
     "emfs.fuel_metering": "plant_models.emfs.fuel_metering:FuelMeteringSystem",
     "decu.fuel_flow": "controllers.decu.fuel_flow:FuelFlowController",
     "fhev.powertrain": "plant_models.fhev.powertrain:Powertrain",
+    "vcu.engine_start": "controllers.vcu.engine_start:EngineStartVCU",
     "fhev.engine": "plant_models.fhev.engine:Engine",
     "fhev.isg": "plant_models.fhev.isg:ISG",
     "fhev.hydraulics": "plant_models.fhev.hydraulics:ClutchHydraulics",
