@@ -25,6 +25,7 @@ import math
 
 from plant_models.emfs import servo_valve
 from plant_models.emfs.servo_valve import P_BULK
+from plant_models.emfs.solenoid import FMA
 from plant_models.integrators import FloatArray, kernel
 from rig.errors import ConfigError
 from rig.model import Params
@@ -45,25 +46,25 @@ P_INV_MP = NP_START + 11  # 1 / m_p [1/kg]
 NP_END = NP_START + 12
 
 
-@kernel
+@kernel(fastmath=FMA)
 def leakage(pa: float, pb: float, p: FloatArray) -> float:
     """Internal leakage A -> B past the piston, (P_A - P_B) / R_i [m^3/s]."""
     return float((pa - pb) * p[P_GI])
 
 
-@kernel
+@kernel(fastmath=FMA)
 def cap_pressure_rate(pa: float, pb: float, y: float, vy: float, qth: float, p: FloatArray) -> float:
     """(30) dP_A/dt [Pa/s]; qth [m^3/s] into the cap side."""
     return float(p[P_BULK] / (p[P_VA] + p[P_AA] * y) * (qth - p[P_AA] * vy - leakage(pa, pb, p)))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def rod_pressure_rate(pa: float, pb: float, y: float, vy: float, qb: float, p: FloatArray) -> float:
     """(29) dP_B/dt [Pa/s]; qb = Q_c - Q_d [m^3/s] into the rod side."""
     return float(p[P_BULK] / (p[P_VB] - p[P_AB] * y) * (qb + p[P_AB] * vy + leakage(pa, pb, p)))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def stop_force(y: float, vy: float, p: FloatArray) -> float:
     """(34) F_Aseat [N]: <= 0 on the retracted stop, >= 0 on the extended one, 0 between."""
     if y <= 0.0:
@@ -73,7 +74,7 @@ def stop_force(y: float, vy: float, p: FloatArray) -> float:
     return 0.0
 
 
-@kernel
+@kernel(fastmath=FMA)
 def piston_force(pa: float, pb: float, y: float, vy: float, f_load: float, p: FloatArray) -> float:
     """(33) net force on the piston [N]; f_load [N] opposes extension."""
     return float(pa * p[P_AA] - pb * p[P_AB] - p[P_FP] * vy - stop_force(y, vy, p) - f_load + p[P_WP])

@@ -18,10 +18,11 @@ position x_s0 (slightly negative: the rod side must be held at the higher pressu
 the amplifier balance Q_1 = Q_2 (7) the nozzle area, hence the gap; (9) the core position
 x_c = gap - x_i + x_s0; and the core at rest (4) the spring preload
 ``x_c0 = (k_si V_null / R + P_v A_sc - W_c) / k_c - x_c``. That is the valve's null adjustment (the
-spring preload screw): the same valve is set to 1.75 mm on the IGV and 0.87 mm on the PTS. The
+spring preload screw): the same valve is set to 1.88 mm on the IGV and 0.96 mm on the PTS. The
 same kernel functions compute the flows in the calibration and in the simulation, so the null
 holds in the simulation to the bisection's precision. Away from the nominal supply pressure the
-null moves (F_P = P_v A_sc grows with P_1): about 0.17 V per bar.
+null moves: it falls by 0.165 V per bar of supply (the nozzle force P_v A_sc grows with P_1) and
+rises by 0.02-0.03 V per 100 N of load opposing extension; :func:`null_voltage` gives it.
 
 Discrete logic: none; every contact (core seat, core on the nozzle, spool stops, piston stops) is
 the paper's spring-damper (eqs 6, 13, 34), compressive only, stiff enough that the penetration stays
@@ -49,7 +50,6 @@ from plant_models.emfs.actuator import (
     P_AB,
     P_GI,
     P_WP,
-    P_YMAX,
     cap_pressure_rate,
     piston_force,
     rod_pressure_rate,
@@ -65,7 +65,6 @@ from plant_models.emfs.servo_valve import (
     P_PMIN,
     P_WS,
     P_XI,
-    P_XSMAX,
     PA_PER_BAR,
     amplifier_flows,
     amplifier_pressure_rate,
@@ -79,12 +78,12 @@ from plant_models.emfs.servo_valve import (
     valve_flows,
 )
 from plant_models.emfs.solenoid import (
+    FMA,
     P_ASC,
     P_KC,
     P_KSI,
     P_R,
     P_WC,
-    P_XC0,
     core_force,
     current_rate,
 )
@@ -133,6 +132,9 @@ NY = 9
 P_SOLENOID = 0  # start of the solenoid block (plant_models.emfs.solenoid.P_*)
 P_VALVE = servo_valve.NP_START  # start of the valve block (plant_models.emfs.servo_valve.P_*)
 P_ACTUATOR = actuator.NP_START  # start of the actuator block (plant_models.emfs.actuator.P_*)
+P_XC0 = solenoid.P_XC0  # core spring preload x_c0 [m], calibrated from the null voltage
+P_XSMAX = servo_valve.P_XSMAX  # spool stops at +-x_smax [m]
+P_YMAX = actuator.P_YMAX  # actuator stroke Y_max [m]
 P_H = actuator.NP_END + 0  # substep [s]
 P_VMAX = actuator.NP_END + 1  # driver output limit [V]
 P_VNULL = actuator.NP_END + 2  # null voltage [V]
@@ -147,7 +149,7 @@ P_INIT_Y = actuator.NP_END + 10
 NP = actuator.NP_END + 11
 
 
-@kernel
+@kernel(fastmath=FMA)
 def floor_rate(pr: float, rate: float, p: FloatArray) -> float:
     """A pressure rate [Pa/s], zero where the pressure sits at the cavitation clamp and would fall."""
     if pr <= p[P_PMIN] and rate < 0.0:
@@ -155,7 +157,7 @@ def floor_rate(pr: float, rate: float, p: FloatArray) -> float:
     return rate
 
 
-@kernel
+@kernel(fastmath=FMA)
 def derivs(i: float, xc: float, vc: float, pv: float, xs: float, vs: float, px: float, pa: float,
            pb: float, y: float, vy: float, v: float, p1: float, p0: float, f_load: float,
            p: FloatArray) -> tuple[float, float, float, float, float, float, float, float, float, float, float]:
@@ -183,13 +185,13 @@ def derivs(i: float, xc: float, vc: float, pv: float, xs: float, vs: float, px: 
     )
 
 
-@kernel
+@kernel(fastmath=FMA)
 def coil_voltage(u: FloatArray, p: FloatArray) -> float:
     """Driver output [V]: the commanded voltage within 0 .. max_voltage_v."""
     return float(min(p[P_VMAX], max(0.0, u[U_SOLENOID_VOLTAGE_V])))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def rhs(t: float, x: FloatArray, u: FloatArray, p: FloatArray, dx: FloatArray) -> None:
     """(1)-(34) coupled: coil, core, amplifier, spool, outlet node, chambers, piston (:func:`derivs`)."""
     d = derivs(x[X_I], x[X_XC], x[X_VC], x[X_PV], x[X_XS], x[X_VS], x[X_PX], x[X_PA], x[X_PB], x[X_Y],
@@ -199,7 +201,7 @@ def rhs(t: float, x: FloatArray, u: FloatArray, p: FloatArray, dx: FloatArray) -
         dx[k] = d[k]
 
 
-@kernel
+@kernel(fastmath=FMA)
 def post_step(t: float, x: FloatArray, u: FloatArray, p: FloatArray) -> None:
     """Cavitation clamp of the four pressures."""
     pmin = p[P_PMIN]
@@ -208,7 +210,7 @@ def post_step(t: float, x: FloatArray, u: FloatArray, p: FloatArray) -> None:
             x[k] = pmin
 
 
-@kernel
+@kernel(fastmath=FMA)
 def clamp(pr: float, pmin: float) -> float:
     """:func:`post_step` on one pressure."""
     if pr < pmin:
@@ -216,7 +218,7 @@ def clamp(pr: float, pmin: float) -> float:
     return pr
 
 
-@kernel
+@kernel(fastmath=FMA)
 def outputs(t: float, x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray) -> None:
     p1 = PA_PER_BAR * u[U_SUPPLY_PRESSURE_BAR]
     p0 = PA_PER_BAR * u[U_RETURN_PRESSURE_BAR]
@@ -233,14 +235,14 @@ def outputs(t: float, x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray
     y[Y_SUPPLY_FLOW_LPM] = (q1 + qb + qc) / M3S_PER_LPM
 
 
-@kernel
+@kernel(fastmath=FMA)
 def advance(t: float, x: FloatArray, u: FloatArray, p: FloatArray, h: float, n: int,
             w: FloatArray) -> float:  # pragma: no cover - compiled
     """:func:`post_step`, then n x (ODE3 substep of h + :func:`post_step`); returns the end time.
 
     The three Bogacki-Shampine stages of :data:`plant_models.integrators.ode3_substeps` with the same
     arithmetic, on :func:`derivs` with the states in local variables instead of the workspace rows
-    (``w`` is unused): bit-identical to :func:`advance_reference` (tested), 0.11 instead of 0.15 us a
+    (``w`` is unused): bit-identical to :func:`advance_reference` (tested), 0.10 instead of 0.16 us a
     substep, because the stages no longer pass every state through memory.
     """
     post_step(t, x, u, p)
@@ -281,7 +283,7 @@ def advance(t: float, x: FloatArray, u: FloatArray, p: FloatArray, h: float, n: 
     return t
 
 
-@kernel
+@kernel(fastmath=FMA)
 def advance_reference(t: float, x: FloatArray, u: FloatArray, p: FloatArray, h: float, n: int,
                       w: FloatArray) -> float:  # pragma: no cover - compiled
     """:func:`advance` through :data:`~plant_models.integrators.ode3_substeps` on :func:`rhs`."""
@@ -342,12 +344,12 @@ def _bisect(f: Callable[[float], float], lo: float, hi: float, iterations: int =
 
 
 def null_point(p: FloatArray, voltage_v: float, supply_pa: float, return_pa: float = 0.0,
-               load_n: float = 0.0, origin: str = "servo") -> NullPoint:
+               load_n: float = 0.0, origin: str = "servo", check_preload: bool = True) -> NullPoint:
     """Steady state with the actuator at rest at ``voltage_v`` (see the module docstring).
 
     Uses ``p`` except its spring preload, which it returns. Errors (one line) where the valve
     cannot hold the actuator still: the null spool position outside the stops, or a core off its
-    travel, or a preload that would have to pull.
+    travel, or (``check_preload``) a preload that would have to pull.
     """
     p1, p0 = supply_pa, return_pa
     if not p1 > p0:
@@ -394,12 +396,24 @@ def null_point(p: FloatArray, voltage_v: float, supply_pa: float, return_pa: flo
         raise ConfigError(f"{origin}: no null: the core would sit below its seat (x_c = {1e3 * xc:.3f} mm).")
     i = voltage_v / p[P_R]
     xc0 = (p[P_KSI] * i + pv * p[P_ASC] - p[P_WC]) / p[P_KC] - xc  # (4) at rest
-    if not xc0 >= 0.0:
+    if check_preload and not xc0 >= 0.0:
         raise ConfigError(
             f"{origin}: no null at {voltage_v} V: the core spring would need a preload of {1e3 * xc0:.3f} mm "
             f"(< 0); raise the null voltage or the force gain."
         )
     return NullPoint(voltage_v, p1, p0, load_n, xs, px, pa, pb, pv, g, xc, i, xc0, q, q1)
+
+
+def null_voltage(p: FloatArray, supply_pa: float, return_pa: float = 0.0, load_n: float = 0.0) -> float:
+    """Voltage [V] at which the calibrated valve (``p`` from :func:`pack`) holds the actuator still at
+    another supply / return pressure or under a load [N] (eq 4 at rest with the packed preload).
+
+    At the calibration point it returns ``null_voltage_v``. The null moves with the supply pressure
+    (the nozzle force P_v A_sc grows with it) and with the load (the spool must offset to hold it).
+    """
+    n = null_point(p, 0.0, supply_pa, return_pa, load_n, check_preload=False)
+    f_spring = p[P_KC] * (p[P_XC0] + n.core_m)
+    return float((f_spring - n.amplifier_pa * p[P_ASC] + p[P_WC]) * p[P_R] / p[P_KSI])
 
 
 def calibrate(params: Params) -> tuple[FloatArray, NullPoint]:

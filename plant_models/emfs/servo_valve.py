@@ -46,6 +46,7 @@ from __future__ import annotations
 import math
 
 from plant_models.emfs import solenoid
+from plant_models.emfs.solenoid import FMA
 from plant_models.integrators import FloatArray, kernel
 from rig.errors import ConfigError
 from rig.model import Params
@@ -88,7 +89,7 @@ P_NR2 = NP_START + 31  # n_p r_p^2 [m^2]
 NP_END = NP_START + 32
 
 
-@kernel
+@kernel(fastmath=FMA)
 def orifice(dp: float, p: FloatArray) -> float:
     """sign(dp) sqrt(|dp|) [sqrt(Pa)], laminar below dp_lam; the flow is Q = C_d A sqrt(2/rho) x this.
 
@@ -128,7 +129,7 @@ _SEG = (1.8856180827863132, -0.2828426514263873, -0.025255420745735575, -0.00489
         -0.0001237210952749499)
 
 
-@kernel
+@kernel(fastmath=FMA)
 def segment_fraction(u: float) -> float:
     """(24)-(25) uncovered fraction A_xs_p / r_p^2 of one round port, the edge u = h / r_p past its rim.
 
@@ -147,19 +148,19 @@ def segment_fraction(u: float) -> float:
     return float(f if u <= 1.0 else math.pi - f)
 
 
-@kernel
+@kernel(fastmath=FMA)
 def port_segment_area(h: float, r: float) -> float:
     """(24)-(25) uncovered area [m^2] of one round port of radius r [m], the spool edge h [m] past its rim."""
     return float(r * r * segment_fraction(h / r))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def port_opening_area(xs: float, p: FloatArray) -> float:
     """(23) A_xs = n_p A_xs_p [m^2]: the open outlet's ports uncovered by the spool at xs [m]."""
     return float(p[P_NR2] * segment_fraction(abs(xs) * p[P_INV_RP]))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def port_areas(xs: float, p: FloatArray) -> tuple[float, float, float, float]:
     """(21)-(22) (A_a, A_b, A_c, A_d) [m^2]: b, d open for x_s > 0, a, c for x_s < 0; A_rc on all."""
     arc = p[P_ARC]
@@ -169,13 +170,13 @@ def port_areas(xs: float, p: FloatArray) -> tuple[float, float, float, float]:
     return a_open, arc, a_open, arc
 
 
-@kernel
+@kernel(fastmath=FMA)
 def gap(xc: float, xs: float, p: FloatArray) -> float:
     """(9) nozzle-core gap [m]."""
     return float(p[P_XI] + xc - xs)
 
 
-@kernel
+@kernel(fastmath=FMA)
 def nozzle_area(g: float, p: FloatArray) -> float:
     """Variable nozzle area A_n [m^2]: curtain pi d_n gap, at most the nozzle bore, 0 in contact."""
     if g <= 0.0:
@@ -183,7 +184,7 @@ def nozzle_area(g: float, p: FloatArray) -> float:
     return float(min(p[P_PIDN] * g, p[P_A2]))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def gap_force(g: float, dg: float, p: FloatArray) -> float:
     """F_Gap [N] of (4) and (12): core-nozzle contact for gap < 0, <= 0 (compressive only)."""
     if g >= 0.0:
@@ -191,7 +192,7 @@ def gap_force(g: float, dg: float, p: FloatArray) -> float:
     return float(min(0.0, p[P_KG] * g + p[P_FG] * dg))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def amplifier_flows(p1: float, p0: float, pv: float, g: float, p: FloatArray) -> tuple[float, float]:
     """(7) (Q_1, Q_2) [m^3/s]: inlet orifice and variable nozzle; pressures [Pa]."""
     q1 = p[P_KN] * p[P_A1] * orifice(p1 - pv, p)
@@ -199,13 +200,13 @@ def amplifier_flows(p1: float, p0: float, pv: float, g: float, p: FloatArray) ->
     return q1, q2
 
 
-@kernel
+@kernel(fastmath=FMA)
 def amplifier_pressure_rate(q1: float, q2: float, xs: float, vs: float, p: FloatArray) -> float:
     """(10) dP_v/dt [Pa/s]."""
     return float(p[P_BULK] / (p[P_V0] - p[P_AS] * xs) * (q1 - q2 + p[P_AS] * vs))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def valve_flows(xs: float, p1: float, p0: float, px: float, pb: float,
                 p: FloatArray) -> tuple[float, float, float, float, float]:
     """(15)-(18), (14): (Q_a, Q_b, Q_c, Q_d [m^3/s], F_j [N], positive towards -x_s); pressures [Pa].
@@ -222,19 +223,19 @@ def valve_flows(xs: float, p1: float, p0: float, px: float, pb: float,
     return kn * aa * sa, kn * ab * sb, kn * ac * sc, kn * ad * sd, fj
 
 
-@kernel
+@kernel(fastmath=FMA)
 def throttle_flow(px: float, pa: float, p: FloatArray) -> float:
     """(19) Q_th [m^3/s], outlet node x -> cap side A through the throttle (short tube, C_d as printed)."""
     return float(p[P_KN] * p[P_ATH] * orifice(px - pa, p))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def outlet_pressure_rate(qa: float, qb: float, qth: float, p: FloatArray) -> float:
     """(27) dP_x/dt [Pa/s]."""
     return float(p[P_BVX] * (qb - qa - qth))
 
 
-@kernel
+@kernel(fastmath=FMA)
 def spool_stop_force(xs: float, vs: float, p: FloatArray) -> float:
     """(13) F_sseat [N], compressive spring-damper at the stops -x_smax (<= 0) and +x_smax (>= 0)."""
     xm = p[P_XSMAX]
@@ -245,7 +246,7 @@ def spool_stop_force(xs: float, vs: float, p: FloatArray) -> float:
     return 0.0
 
 
-@kernel
+@kernel(fastmath=FMA)
 def spool_force(p1: float, pv: float, xs: float, vs: float, fj: float, f_gap: float,
                 p: FloatArray) -> float:
     """(12) net force on the spool [N]."""
