@@ -9,7 +9,8 @@
 # null_voltage_v (the valve's null adjustment), see its docstring.
 #
 # Derived at 9 bar (plant_models.emfs.servo.null_point, printed by the tests):
-#   null: P_v = 4.36 bar (P_1 A_r / (A_s + A_2)), nozzle gap 0.040 mm, pilot flow 0.15 L/min;
+#   null: P_v = 4.36 bar (P_1 A_r / (A_s + A_2)), nozzle gap 0.041 mm, pilot flow 0.15 L/min,
+#   quiescent supply flow 0.25 L/min, spool -0.009 mm, spring preload x_c0 1.876 mm (PTS: 0.961 mm);
 #   spool follow-up bandwidth K_q / A_s ~ 2500 rad/s; core travel 0.417 mm per volt (k_si / (R k_c));
 #   spool 0.8 mm (full port opening) ~ 1.9 V from the null.
 

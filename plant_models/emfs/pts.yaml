@@ -7,7 +7,8 @@
 # actuator section. The core spring preload x_c0 is calibrated from null_voltage_v by
 # plant_models/emfs/servo.py (same valve, different null adjustment).
 #
-# Derived at 9 bar: as igv.yaml for the valve (null P_v 4.36 bar, gap 0.040 mm, pilot flow 0.15 L/min).
+# Derived at 9 bar: as igv.yaml for the valve (null P_v 4.36 bar, gap 0.041 mm, pilot flow 0.15 L/min);
+# null spool -0.010 mm, spring preload x_c0 0.961 mm (IGV: 1.876 mm).
 
 # --- proportional solenoid, eqs (1)-(6) ---
 null_voltage_v:

@@ -30,6 +30,18 @@ below 2 um, soft enough for ODE3 at 1e-5 s. :func:`post_step` clamps the pressur
 cavitation limit (the rates are zeroed there in :func:`rhs` too). The reported actuator position is
 clamped into [0, stroke] (the stop springs' sub-micron penetration is not a position).
 
+Directions: x_c from the core seat, positive as F_M and F_P push it (eq 4); x_s positive towards the
+core, as P_1 A_r pushes it (eq 12), which opens ports b/d and extends the actuator; so the gap is
+(9) as printed, ``x_i + x_c - x_s`` (a gap written ``x_i - x_c + x_s`` is the same with both
+displacements counted the other way). More voltage -> core out -> gap opens -> P_v falls -> spool
+follows -> extension.
+
+Integration: :func:`advance` runs ODE3 (Bogacki-Shampine) at ``substep_s`` = 1e-5 s on
+:func:`derivs` with the states in registers, bit-identical to :func:`advance_reference`
+(``ode3_substeps`` on :func:`rhs`). Every eigenvalue of the linearised kernel stays inside ODE3's
+stability region at that step, the stiffest (|h lambda| ~ 2.1 of 2.5) being the outlet node V_x
+with an open port and the throttle near dp = 0 when the actuator sits on a stop.
+
 Units: ``u`` in port units (V, bar, N), states and packed parameters SI (A, m, m/s, Pa).
 """
 

@@ -33,9 +33,9 @@ all four edges at once, ``F_j = rho/C_c (Q_b^2/A_b + Q_d^2/A_d - Q_a^2/A_a - Q_c
 opposite jets of the clearance flows of the covered pair; this keeps F_j continuous at x_s = 0.
 With ``Q = C_d A sqrt(2 dp/rho)``, ``rho Q^2 / (C_c A) = 2 C_d^2 / C_c A dp``: no division.
 
-Orifices are sign-aware and regularised as in the HSV of seed 000:
-``Q = C_d A sqrt(2/rho) dp / (dp^2 + dp_lam^2)^(1/4)`` (linear below ``laminar_dp_bar``, the
-turbulent law above). ``F_Gap`` (core on the nozzle, gap <= 0) and the spool stops (13) are
+Orifices are sign-aware, ``Q = C_d A sqrt(2/rho) sign(dp) sqrt(|dp|)`` exactly above
+``laminar_dp_bar`` and a cubic of equal value and slope below it (:func:`orifice`: smooth at
+dp = 0, one square root, no division). ``F_Gap`` (core on the nozzle, gap <= 0) and the spool stops (13) are
 compressive spring-dampers. (20): ``C_d = C_c = pi / (pi + 2) = 0.611``.
 
 This module's packed entries are ``p[NP_START:NP_END]`` of the subsystem vector (SI).
