@@ -75,7 +75,7 @@ nodes:
       torque_nm: RIG_Driver.Drv_TorqueRequest
       gear: RIG_Vehicle.DCT_Gear
   vcu:
-    model: controllers.vcu.engine_start:EngineStartVCU
+    model: vcu.engine_start
     period_us: 5000                       # the HSV command and the clutch feedback run at 5 ms
     inputs:
       mode_request: RIG_Driver.Drv_ModeRequest

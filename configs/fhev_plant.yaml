@@ -54,6 +54,7 @@ nodes:
       wheel_speed_rpm: RIG_Vehicle.Veh_WheelSpeed
   driver:
     model: profile
+    period_us: 10000          # RIG_Driver goes out every 10 ms
     params:
       outputs:
         mode: {unit: "-", interpolate: step, points: [[0, 1], [6, 2]]}        # ElectricDrive, EngineStart at 6 s

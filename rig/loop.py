@@ -136,6 +136,16 @@ class RunStats:
         return "\n".join(lines)
 
 
+class _Lazy:
+    """``schedule[k]`` computed on demand."""
+
+    def __init__(self, fn: Any) -> None:
+        self.fn = fn
+
+    def __getitem__(self, k: int) -> Any:
+        return self.fn(k)
+
+
 class _Rx:
     """A message this role receives from the bus."""
 
@@ -491,6 +501,17 @@ class Rig:
         roles = self._roles
         clamp = cfg.out_of_range == "clamp"
         nodes_all = [n for role in roles for n in role.nodes]
+        # what is due at each phase of the hyper-period, so a cycle does no modulo tests
+        period_lcm = math.lcm(1, *(n.every for n in nodes_all), *(tx.every for r in roles for tx in r.tx))
+
+        def due(ph: int) -> tuple[list[_Node], list[tuple[_Role, _Tx]]]:
+            return ([n for n in nodes_all if ph % n.every == 0],
+                    [(r, tx) for r in roles for tx in r.tx if ph % tx.every == 0])
+
+        if period_lcm <= 20_000:
+            schedule: Any = [due(ph) for ph in range(period_lcm)]
+        else:  # unusual cycle-time mixes: work it out each cycle rather than hold a huge table
+            schedule = _Lazy(due)
         lat_append = stats.lateness_ns.append
         exec_append = stats.exec_ns.append
         perf = time.perf_counter_ns
@@ -528,9 +549,8 @@ class Rig:
 
                 # 2. nodes
                 t_s = t_rel / 1e9
-                for node in nodes_all:
-                    if k % node.every:
-                        continue
+                due_nodes, due_tx = schedule[k % period_lcm]
+                for node in due_nodes:
                     model = node.model
                     mi = model.inputs
                     for port, src, key in node.inputs:
@@ -559,11 +579,8 @@ class Rig:
                         log.node(log_ns, node.name, {**mo, **model.states()})
 
                 # 3. TX
-                for role in roles:
-                    for tx in role.tx:
-                        if k % tx.every:
-                            continue
-                        self._transmit(role, tx, t_rel, log_ns, stats)
+                for role, tx in due_tx:
+                    self._transmit(role, tx, t_rel, log_ns, stats)
 
                 stats.cycles = k + 1
                 exec_append(perf() - work_start)
