@@ -86,8 +86,12 @@ class FuelMeteringSystem(Model):
             self._Ad, Bd = c2d_zoh(self.A, self.B, dt)
             self._Bd = Bd[:, 0]
             self._dt = dt
+            self._ad = self._Ad.tolist()
+            self._bd = self._Bd.tolist()
         u = self.inputs["command_v"]
-        self.x = self._Ad @ self.x + self._Bd * u
+        x = self.x.tolist()  # a 2-state update in floats: ~10x cheaper than numpy's small matmul
+        self.x[:] = [sum(a * xi for a, xi in zip(row, x, strict=True)) + b * u
+                     for row, b in zip(self._ad, self._bd, strict=True)]
         self._output(u)
 
     def states(self) -> dict[str, float]:

@@ -28,10 +28,25 @@ def min_sampling_hz(pulses_per_rev: int, max_speed_rpm: float) -> float:
     return pulses_per_rev * max_speed_rpm / 60.0
 
 
+class NormalStream:
+    """Standard normal draws from a seeded generator, fetched a block at a time (one numpy call
+    per 4096 draws instead of one per sample)."""
+
+    def __init__(self, seed: int, block: int = 4096) -> None:
+        self._rng = np.random.default_rng(seed)
+        self._block = block
+        self._buf: list[float] = []
+
+    def next(self) -> float:
+        if not self._buf:
+            self._buf = self._rng.standard_normal(self._block).tolist()
+        return self._buf.pop()
+
+
 def measure(value: float, noise_sd: float, resolution: float, lo: float, hi: float,
-            rng: np.random.Generator) -> float:
+            rng: NormalStream) -> float:
     """value + N(0, noise_sd), quantised to ``resolution`` (0: none), clipped to [lo, hi]."""
-    v = value + (float(rng.normal(0.0, noise_sd)) if noise_sd > 0.0 else 0.0)
+    v = value + (noise_sd * rng.next() if noise_sd > 0.0 else 0.0)
     if resolution > 0.0:
         v = round(v / resolution) * resolution
     return min(max(v, lo), hi)
@@ -70,7 +85,7 @@ class Sensors(Model):
         super().__init__(resolved)
 
     def reset(self) -> None:
-        self._rng = np.random.default_rng(self._seed)
+        self._rng = NormalStream(self._seed)
         self._phase = 0.0  # pickup pulses since start (fractional)
         self._count_start = 0
         self._gate_t = 0.0
