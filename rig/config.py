@@ -19,6 +19,13 @@ Example (``configs/emfs_fuel.yaml``)::
         inputs:  {command_v: DECU_FuelCmd.FuelMeterCmd}
         outputs: {flow_pph: EMFS_Fuel.FuelFlow}
 
+Faults (bench fault injection) act on messages this process sends, between ``from_s`` and
+``to_s``: ``drop`` (not sent), ``corrupt_crc`` (sent with a wrong E2E CRC), ``set`` (a signal
+forced to ``value``)::
+
+    faults:
+      - {message: EMFS_Actuators, action: drop, from_s: 3.0}
+
 Ports bind to ``Message.Signal``. Inputs may also read a message's reception status:
 ``Message.$valid`` (1 while it arrives in time with a good E2E check), ``Message.$timeout``
 (1 after its RX timeout) and ``Message.$e2e`` (last E2E status code).
@@ -76,6 +83,21 @@ class RoleConfig:
     bus: str | dict[str, Any] | None = None
 
 
+FAULT_ACTIONS = ("drop", "corrupt_crc", "set")
+
+
+@dataclass(frozen=True)
+class FaultConfig:
+    """A scripted fault on a message this process transmits (bench fault injection)."""
+
+    message: str
+    action: str  # drop: not sent; corrupt_crc: sent with a wrong E2E CRC; set: a signal forced to value
+    from_ns: int
+    to_ns: int | None
+    signal: str | None = None
+    value: float | None = None
+
+
 @dataclass
 class LogConfig:
     path: str | None
@@ -103,6 +125,7 @@ class RigConfig:
     log: LogConfig
     roles: dict[str, RoleConfig]
     nodes: dict[str, NodeConfig]
+    faults: list[FaultConfig] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
 
     def where(self, *parts: str) -> str:
@@ -112,7 +135,7 @@ class RigConfig:
 
 _TOP_KEYS = {
     "name", "description", "dbc", "bus", "clock", "wait", "period_us", "duration_s",
-    "rx_timeout_factor", "rx_timeouts_ms", "out_of_range", "log", "roles", "nodes", "sequence",
+    "rx_timeout_factor", "rx_timeouts_ms", "out_of_range", "log", "roles", "nodes", "sequence", "faults",
 }
 
 
@@ -262,10 +285,30 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
     orphans = [n for n in nodes if n not in owner]
     _expect(not orphans, f"{w}: roles", f'node "{orphans[0] if orphans else ""}" is in no role.')
 
+    faults_doc = doc.get("faults", []) or []
+    _expect(isinstance(faults_doc, list), f"{w}: faults", "must be a list of {message, action, from_s, to_s}.")
+    faults: list[FaultConfig] = []
+    for i, fd in enumerate(faults_doc):
+        fw = f"{w}: faults[{i}]"
+        _expect(isinstance(fd, Mapping), fw, "must be a mapping {message, action, from_s, to_s, signal, value}.")
+        _unknown(fd, {"message", "action", "from_s", "to_s", "signal", "value"}, fw)
+        _expect(isinstance(fd.get("message"), str), f"{fw}.message", "must name a message.")
+        action = fd.get("action")
+        _expect(action in FAULT_ACTIONS, f"{fw}.action", f'must be one of {", ".join(FAULT_ACTIONS)}, but got "{action}".')
+        from_ns = round(_number(fd, "from_s", fw, 0.0, minimum=0.0) * 1e9)
+        to_ns = None if fd.get("to_s") is None else round(_number(fd, "to_s", fw, 0.0, minimum=0.0) * 1e9)
+        if action == "set":
+            _expect(isinstance(fd.get("signal"), str), f"{fw}.signal", 'a "set" fault names the signal it forces.')
+            value = _number(fd, "value", fw, 0.0, minimum=-math.inf)
+        else:
+            value = None
+        faults.append(FaultConfig(str(fd["message"]), str(action), from_ns, to_ns,
+                                  str(fd["signal"]) if fd.get("signal") is not None else None, value))
+
     return RigConfig(
         path=path, text=text, name=name, description=str(doc.get("description", "")),
         dbc_paths=dbc_paths, bus=bus if isinstance(bus, str) else dict(bus), clock=str(clock),
         wait_mode=mode, spin_margin_ns=spin_margin_ns, period_ns=period_ns, duration_ns=duration_ns,
         rx_timeout_factor=factor, rx_timeouts_ns=rx_timeouts_ns, out_of_range=str(oor), log=log,
-        roles=roles, nodes=nodes, extra={"sequence": doc.get("sequence")},
+        roles=roles, nodes=nodes, faults=faults, extra={"sequence": doc.get("sequence")},
     )

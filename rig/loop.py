@@ -164,13 +164,14 @@ class _Rx:
 class _Tx:
     """A message this role transmits."""
 
-    __slots__ = ("e2e", "every", "msg", "values")
+    __slots__ = ("e2e", "every", "faults", "msg", "values")
 
     def __init__(self, msg: CompiledMessage, e2e: E2ETransmitter | None, every: int, values: dict[str, Any]) -> None:
         self.msg = msg
         self.e2e = e2e
         self.every = every
         self.values = values
+        self.faults: list[list[Any]] = []  # [FaultConfig, announced]
 
 
 class _Node:
@@ -404,6 +405,12 @@ class Rig:
                     else:
                         node.inputs.append((port, rx_for(msg, where).values, ref.signal))
 
+            for tx in role.tx:
+                for f in cfg.faults:
+                    if f.message == tx.msg.name:
+                        if f.signal is not None:
+                            self._check_signal(tx.msg, f.signal, cfg.where("faults", f.message))
+                        tx.faults.append([f, False])
             if role.bus.kernel_filtering:  # below Python: frames this role does not read never arrive
                 role.bus.set_filters(filters_for(role.rx.keys()))
         self._tx_owner = tx_owner
@@ -678,10 +685,23 @@ class Rig:
 
     def _transmit(self, role: _Role, tx: _Tx, t_rel: int, log_ns: int, stats: RunStats) -> None:
         msg = tx.msg
+        values, corrupt = tx.values, False
+        if tx.faults:
+            active = self._active_faults(role, tx, t_rel, log_ns)
+            if any(f.action == "drop" for f in active):
+                return
+            forced = {f.signal: f.value for f in active if f.action == "set"}
+            if forced:
+                values = {**values, **forced}
+            corrupt = any(f.action == "corrupt_crc" for f in active)
         try:
-            data = tx.e2e.encode(tx.values) if tx.e2e is not None else msg.encode(tx.values)
+            data = tx.e2e.encode(values) if tx.e2e is not None else msg.encode(values)
         except CodecError as exc:
             raise RunError(f"{self.config.path}: role {role.name}: {exc}") from exc
+        if corrupt and tx.e2e is not None:
+            b = bytearray(data)
+            b[tx.e2e.spec.crc_byte] ^= 0xFF
+            data = bytes(b)
         frame = can.Message(arbitration_id=msg.frame_id, is_extended_id=msg.is_extended_frame, data=data,
                             is_fd=msg.is_fd, timestamp=t_rel / 1e9)
         role.bus.send(frame)
@@ -691,6 +711,20 @@ class Rig:
             log.frame(log_ns, "tx", msg.frame_id, data, is_extended=msg.is_extended_frame, is_fd=msg.is_fd,
                       channel=role.name)
             log.signals(log_ns, msg.name, msg.decode(data))
+
+    def _active_faults(self, role: _Role, tx: _Tx, t_rel: int, log_ns: int) -> list[Any]:
+        active = []
+        for entry in tx.faults:
+            f = entry[0]
+            if t_rel >= f.from_ns and (f.to_ns is None or t_rel < f.to_ns):
+                active.append(f)
+                if not entry[1]:
+                    entry[1] = True
+                    if self._log is not None:
+                        detail = f" {f.signal}={f.value}" if f.action == "set" else ""
+                        self._log.event(log_ns, "fault", f'{role.name}: injected {f.action}{detail} on "{f.message}"',
+                                        role=role.name, message=f.message, action=f.action)
+        return active
 
     # ------------------------------------------------------------------ close
     def close(self) -> None:

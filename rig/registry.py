@@ -17,6 +17,8 @@ BUILTIN_MODELS: dict[str, str] = {
     "profile": "rig.nodes:Profile",
     "emfs.fuel_metering": "plant_models.emfs.fuel_metering:FuelMeteringSystem",
     "decu.fuel_flow": "controllers.decu.fuel_flow:FuelFlowController",
+    "decu": "controllers.decu.decu:DECU",
+    "emfs.plant": "plant_models.emfs.emfs:EMFSPlant",
     "fhev.powertrain": "plant_models.fhev.powertrain:Powertrain",
     "vcu.engine_start": "controllers.vcu.engine_start:EngineStartVCU",
     "fhev.engine": "plant_models.fhev.engine:Engine",

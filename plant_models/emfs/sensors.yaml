@@ -8,7 +8,7 @@ lvdt_resolution_mm:
   unit: "mm"
   source: "chosen: 16-bit DAQ (NI USB-6363, seed 003 V.C) over +-10 V on a 60 mm LVDT, rounded up"
 lvdt_range_mm:
-  value: 60.0
+  value: 100.0
   unit: "mm"
   source: "dbc/agt1500_emfs.dbc IGV_Position / PTS_Position range"
 valve_lvdt_noise_pct:
