@@ -56,3 +56,36 @@ def test_plant_and_ecu_processes_close_the_loop(tmp_path: Path) -> None:
     for log in (plant_log, ecu_log):
         counts = {c.topic: c.count for c in read_info(log).channels}
         assert counts["/can/rx"] > 500 and counts["/can/tx"] > 500
+
+
+def test_emfs_full_as_two_processes(tmp_path: Path) -> None:
+    """configs/emfs_full.yaml: the EMFS plant process and the DECU process over udp_multicast.
+
+    Wall clock on a shared machine: the RX timeouts are widened 20x (a process may be descheduled
+    for tens of ms), otherwise the DECU's feedback supervision would rightly go to its safe state.
+    """
+    import yaml
+
+    doc = yaml.safe_load((ROOT / "configs" / "emfs_full.yaml").read_text())
+    doc["dbc"] = [str(ROOT / "dbc" / "agt1500_emfs.dbc")]
+    doc["rx_timeout_factor"] = 20
+    cfg = tmp_path / "emfs_full.yaml"
+    cfg.write_text(yaml.safe_dump(doc))
+    common = ["--clock", "wall", "--bus", f"udp_multicast:{DEFAULT_GROUP}", "--duration", "6"]
+    plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
+    procs = run_in_netns(
+        [
+            [sys.executable, "-m", "rig", "run", str(cfg), "--role", "plant", *common, "--log", str(plant_log)],
+            [sys.executable, "-m", "rig", "run", str(cfg), "--role", "ecu", *common, "--log", str(ecu_log)],
+        ],
+        timeout=120,
+        cwd=str(ROOT),
+    )
+    for p in procs:
+        assert p.returncode == 0, p.stderr[-2000:]
+    emfs = node_values_at(plant_log, "emfs", 5.0)
+    decu = node_values_at(ecu_log, "decu", 5.0)
+    # PLA 10 deg: IGV 10 mm, PTS 35 mm by the DECU's schedule, the same as in virtual time
+    assert decu["fault"] == 0
+    assert emfs["igv_true_mm"] == pytest.approx(10.0, abs=0.3)
+    assert emfs["pts_true_mm"] == pytest.approx(35.0, abs=0.3)
