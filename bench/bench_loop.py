@@ -70,13 +70,21 @@ def run(quick: bool = False) -> list[dict[str, Any]]:
     ]
 
 
+def fmt(v: Any) -> str:
+    """Floats with 3 significant digits (0.355, 27.4, 1234), everything else as is."""
+    if isinstance(v, float):
+        return f"{v:.0f}" if abs(v) >= 1000 else f"{v:.3g}"
+    return str(v)
+
+
 def format_rows(rows: list[dict[str, Any]]) -> str:
     if not rows:
         return ""
     cols = list(rows[0])
-    width = {c: max(len(c), *(len(f"{r[c]:.1f}" if isinstance(r[c], float) else str(r[c])) for r in rows)) for c in cols}
+    width = {c: max(len(c), *(len(fmt(r[c])) for r in rows)) for c in cols}
+
     def cell(c: str, v: Any) -> str:
-        s = f"{v:.1f}" if isinstance(v, float) else str(v)
+        s = fmt(v)
         return s.ljust(width[c]) if c == cols[0] else s.rjust(width[c])
     lines = ["  ".join(c.ljust(width[c]) if c == cols[0] else c.rjust(width[c]) for c in cols)]
     lines += ["  ".join(cell(c, r[c]) for c in cols) for r in rows]

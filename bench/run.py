@@ -15,6 +15,7 @@ for p in (HERE, HERE.parent):
         sys.path.insert(0, str(p))
 
 import bench_codec  # noqa: E402
+import bench_emfs  # noqa: E402
 import bench_fhev  # noqa: E402
 import bench_log  # noqa: E402
 import bench_loop  # noqa: E402
@@ -24,7 +25,8 @@ def main() -> None:
     quick = "--quick" in sys.argv
     for title, module in (("codec vs cantools (strict)", bench_codec), ("MCAP logging", bench_log),
                           ("loop lateness at 1 kHz (wall clock)", bench_loop),
-                          ("FHEV plant speed and start-up", bench_fhev)):
+                          ("FHEV plant speed and start-up", bench_fhev),
+                          ("EMFS plant speed and loop lateness", bench_emfs)):
         print(f"\n== {title}")
         print(bench_loop.format_rows(module.run(quick=quick)), flush=True)
 
