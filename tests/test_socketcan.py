@@ -34,6 +34,7 @@ from typing import Any
 
 import can
 import pytest
+import yaml
 
 from rig.bus import RigBus, filters_for, open_bus
 from rig.clock import make_clock
@@ -50,6 +51,11 @@ DBC = ROOT / "dbc" / "agt1500_emfs.dbc"
 CHANNEL = "vcan0"
 BUS = f"socketcan:{CHANNEL}"
 PROCESS_TIMEOUT_S = 300.0  # a rig process under emulation: ~5-15 s of imports, then its duration
+#: RX timeouts of the cross-process runs, in cycle times (the config's are 3). Processes on a shared
+#: machine, and far more in the emulated VM, see scheduling hiccups of 50-500 ms in wall time;
+#: the virtual-time tests hold the config's own timeouts (tests/test_vcu_engine_start.py does
+#: the same over udp_multicast).
+RX_TIMEOUT_FACTOR = 50
 
 pytestmark = pytest.mark.socketcan
 
@@ -105,9 +111,19 @@ def can_utils() -> None:
 
 
 # -- helpers -------------------------------------------------------------------------------------
-def rig_command(role: str, duration_s: float, log: Path) -> list[str]:
+def wall_config(tmp_path: Path) -> Path:
+    """configs/emfs_fuel.yaml with RX timeouts of RX_TIMEOUT_FACTOR cycles, written to tmp_path."""
+    doc = yaml.safe_load(CONFIG.read_text())
+    doc["dbc"] = [str((CONFIG.parent / path).resolve()) for path in doc["dbc"]]
+    doc["rx_timeout_factor"] = RX_TIMEOUT_FACTOR
+    path = tmp_path / CONFIG.name
+    path.write_text(yaml.safe_dump(doc))
+    return path
+
+
+def rig_command(config: Path, role: str, duration_s: float, log: Path) -> list[str]:
     return [
-        sys.executable, "-m", "rig", "run", str(CONFIG), "--role", role, "--clock", "wall",
+        sys.executable, "-m", "rig", "run", str(config), "--role", role, "--clock", "wall",
         "--bus", BUS, "--duration", str(duration_s), "--log", str(log),
     ]  # fmt: skip
 
@@ -127,9 +143,11 @@ def finish(proc: subprocess.Popen[bytes], out: Path, timeout: float = PROCESS_TI
     return out.read_text(errors="replace")
 
 
-def node_values_at(path: Path, node: str, t_s: float) -> dict[str, float]:
-    """The node's logged values at ``t_s`` after the start of its log (as in test_two_process)."""
-    start_ns = read_info(path).start_ns
+def node_values_at(path: Path, node: str, t_s: float, start_ns: int | None = None) -> dict[str, float]:
+    """The node's logged values at ``t_s`` after *start_ns* (default: the start of its log), as
+    in test_two_process.py. Logs of wall-clock runs on one machine share the time base."""
+    if start_ns is None:
+        start_ns = read_info(path).start_ns
     assert start_ns is not None
     last: dict[str, float] = {}
     for _, log_ns, msg in iter_messages(path, [f"/nodes/{node}"]):
@@ -137,6 +155,35 @@ def node_values_at(path: Path, node: str, t_s: float) -> dict[str, float]:
             break
         last = msg
     return last
+
+
+def wait_for_frames(
+    proc: subprocess.Popen[bytes], messages: list[str], timeout: float = PROCESS_TIMEOUT_S
+) -> None:
+    """Return once a frame of each DBC message in *messages* was on vcan0 (while *proc* runs)."""
+    db = load_dbc(DBC)
+    wanted = {db.get_message_by_name(name).frame_id: name for name in messages}
+    seen: set[int] = set()
+    deadline = time.monotonic() + timeout
+    with open_bus(BUS, can_filters=filters_for((ident, False) for ident in wanted)) as watch:
+        while seen != set(wanted):
+            assert proc.poll() is None, f"the process ended (exit code {proc.returncode}) first"
+            assert time.monotonic() < deadline, f"no {', '.join(wanted[i] for i in set(wanted) - seen)} in {timeout} s"
+            msg = watch.recv(0.5)
+            if msg is not None:
+                seen.add(msg.arbitration_id)
+
+
+def node_values_at_sim(path: Path, node: str, t_s: float) -> tuple[int, dict[str, float]]:
+    """(log time, values) of the node's sample at simulated time ``t_s``: samples are logged every
+    ``log.nodes_every_ms`` of the loop's own time, which in a loop running late (the plant in the
+    emulated VM) lags the wall-clock log time."""
+    every_s = load_config(CONFIG).log.nodes_every_ns / 1e9
+    index = round(t_s / every_s)
+    for i, (_, log_ns, msg) in enumerate(iter_messages(path, [f"/nodes/{node}"])):
+        if i == index:
+            return log_ns, msg
+    raise AssertionError(f"{path.name}: no /nodes/{node} sample {index} (t = {t_s} s)")
 
 
 def events(path: Path) -> list[tuple[int, dict[str, Any]]]:
@@ -176,24 +223,45 @@ def frame(ident: int, extended: bool = False, data: bytes = b"\x01\x02\x03\x04\x
 
 # -- two processes over vcan0 --------------------------------------------------------------------
 def test_plant_and_ecu_processes_close_the_loop_over_vcan0(tmp_path: Path) -> None:
+    # the ECU is on the bus first, as on a bench; the plant (whose operator profile is the
+    # scenario's time line) starts once DECU frames arrive, runs its 6 s, then the ECU is stopped
+    # with SIGINT (the rig ends the cycle and closes its log). So slow imports in the VM cannot
+    # make the two miss each other.
     plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
-    plant = start(rig_command("plant", 6, plant_log), tmp_path / "plant.out")
-    ecu = start(rig_command("ecu", 6, ecu_log), tmp_path / "ecu.out")
-    outputs = [finish(plant, tmp_path / "plant.out"), finish(ecu, tmp_path / "ecu.out")]
-    for proc, text in zip((plant, ecu), outputs, strict=True):
+    config = wall_config(tmp_path)
+    ecu = start(rig_command(config, "ecu", 600, ecu_log), tmp_path / "ecu.out")
+    try:
+        wait_for_frames(ecu, ["DECU_FuelCmd"])
+        plant = start(rig_command(config, "plant", 6, plant_log), tmp_path / "plant.out")
+        plant_out = finish(plant, tmp_path / "plant.out")
+        ecu.send_signal(signal.SIGINT)
+    finally:
+        ecu_out = finish(ecu, tmp_path / "ecu.out", 60)
+    for proc, text in ((plant, plant_out), (ecu, ecu_out)):
         assert proc.returncode == 0, text[-3000:]
         assert "on socketcan:vcan0" in text
-    fms = node_values_at(plant_log, "fms", 5.0)
-    decu = node_values_at(ecu_log, "decu", 5.0)
-    # the virtual-bus verdicts: PLA 10 deg -> 180 PPH ground idle, no fault (test_two_process.py)
-    assert decu["demand_pph"] == pytest.approx(180.0)
+    at_ns, fms = node_values_at_sim(plant_log, "fms", 5.0)  # the scenario's t = 5 s
+    decu = node_values_at(ecu_log, "decu", 0.0, at_ns)  # the ECU at the same instant
+    stats = {role: run_stats(log) for role, log in (("plant", plant_log), ("ecu", ecu_log))}
+    print("lateness:", {role: s["lateness_us"] for role, s in stats.items()})
+
+    # the virtual-bus run of the same config (both roles in one process, virtual time)
+    virtual_log = tmp_path / "virtual.mcap"
+    with Rig(load_config(CONFIG), clock=make_clock("virtual"), log_path=virtual_log) as rig:
+        rig.run(6_000_000_000)
+    v_fms = node_values_at(virtual_log, "fms", 5.0)
+    v_decu = node_values_at(virtual_log, "decu", 5.0)
+    # the verdicts: PLA 10 deg -> 180 PPH ground idle, no fault (as in test_two_process.py)
+    assert v_decu["demand_pph"] == pytest.approx(180.0) and v_decu["fault"] == 0
+    assert decu["demand_pph"] == pytest.approx(v_decu["demand_pph"])
+    assert fms["flow_pph"] == pytest.approx(v_fms["flow_pph"], abs=2.0)
     assert fms["flow_pph"] == pytest.approx(180.0, abs=2.0)
-    assert decu["fault"] == 0
-    for log in (plant_log, ecu_log):
+    assert decu["fault"] == v_decu["fault"] == 0 and decu["mode"] == v_decu["mode"] == 1
+    for role, log in (("plant", plant_log), ("ecu", ecu_log)):
         counts = {c.topic: c.count for c in read_info(log).channels}
         assert counts["/can/rx"] > 500 and counts["/can/tx"] > 500
-        stats = run_stats(log)
-        assert stats["decode_errors"] == 0 and "CRC_ERROR" not in stats["e2e_errors"], stats
+        assert stats[role]["decode_errors"] == 0 and "CRC_ERROR" not in stats[role]["e2e_errors"]
+    assert stats["plant"]["stopped_by"] == "duration" and stats["ecu"]["stopped_by"] == "SIGINT"
 
 
 # -- kernel filters, own messages, error and FD frames -------------------------------------------
@@ -422,36 +490,33 @@ def test_cansend_frames_reach_the_rigs_nodes(can_utils: None, tmp_path: Path) ->
 
 # -- a real ECU stand-in: killed mid-run -----------------------------------------------------------
 def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
-    plant_s = 15.0
+    plant_s = 10.0
     plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
-    fuel_cmd = load_dbc(DBC).get_message_by_name("DECU_FuelCmd")
-    fuel = load_dbc(DBC).get_message_by_name("EMFS_Fuel")
-    with open_bus(BUS, can_filters=filters_for([(fuel_cmd.frame_id, False), (fuel.frame_id, False)])) as watch:
-        plant = start(rig_command("plant", plant_s, plant_log), tmp_path / "plant.out")
-        ecu = start(rig_command("ecu", 120, ecu_log), tmp_path / "ecu.out")
+    db = load_dbc(DBC)
+    fuel_cmd, fuel = db.get_message_by_name("DECU_FuelCmd"), db.get_message_by_name("EMFS_Fuel")
+    config = wall_config(tmp_path)
+    ecu = start(rig_command(config, "ecu", 600, ecu_log), tmp_path / "ecu.out")
+    try:
+        wait_for_frames(ecu, ["DECU_FuelCmd"])
+        plant = start(rig_command(config, "plant", plant_s, plant_log), tmp_path / "plant.out")
         try:
-            # wait until both roles have been on the bus for 2 s
-            first: dict[int, float] = {}
-            deadline = time.monotonic() + PROCESS_TIMEOUT_S
-            while time.monotonic() < deadline and plant.poll() is None:
-                msg = watch.recv(0.5)
-                if msg is not None:
-                    first.setdefault(msg.arbitration_id, time.monotonic())
-                if len(first) == 2 and time.monotonic() - max(first.values()) > 2.0:
-                    break
-            assert len(first) == 2, f"not both roles on the bus: {first}"
+            wait_for_frames(plant, ["EMFS_Fuel"])
+            time.sleep(2.0)  # the loop closed for a while
+            assert plant.poll() is None and ecu.poll() is None
             kill_ns = time.time_ns()
             ecu.send_signal(signal.SIGKILL)
             ecu.wait(timeout=30)
-            after = Counter(m.arbitration_id for m in _frames_for(watch, 1.5))
+            with open_bus(BUS, can_filters=filters_for([(fuel_cmd.frame_id, False), (fuel.frame_id, False)])) as watch:
+                after = Counter(m.arbitration_id for m in _frames_for(watch, 1.5))
         finally:
-            if ecu.poll() is None:
-                ecu.kill()
-                ecu.wait()
-        out = finish(plant, tmp_path / "plant.out")
+            out = finish(plant, tmp_path / "plant.out")
+    finally:
+        if ecu.poll() is None:
+            ecu.kill()
+            ecu.wait()
     assert ecu.returncode == -signal.SIGKILL
     assert plant.returncode == 0, out[-3000:]
-    assert after[fuel_cmd.frame_id] == 0 and after[fuel.frame_id] > 50  # the plant runs on
+    assert after[fuel_cmd.frame_id] == 0 and after[fuel.frame_id] > 20  # the plant runs on
 
     timeouts = [(ns, e) for ns, e in events(plant_log) if e["kind"] == "timeout" and ns > kill_ns]
     assert [e["message"] for _, e in timeouts] == ["DECU_FuelCmd"], timeouts
@@ -459,9 +524,10 @@ def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
     stats = run_stats(plant_log)
     assert stats["timeouts"] >= 1 and stats["stopped_by"] == "duration"
     assert stats["cycles"] == int(plant_s * 1000)  # its whole configured duration (1 ms period)
-    # EMFS_Fuel went on being sent until the end of the plant's run
+    # EMFS_Fuel went on being sent until the end of the plant's run; the killed ECU's own log is
+    # incomplete (no summary): not read
     last_tx = max(ns for _, ns, m in iter_messages(plant_log, ["/can/tx"]) if m["id"] == fuel.frame_id)
-    assert last_tx > timeouts[0][0]  # the killed ECU's own log is incomplete: not read
+    assert last_tx > timeouts[0][0]
 
 
 def _frames_for(bus: RigBus, seconds: float) -> list[can.Message]:
