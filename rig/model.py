@@ -162,6 +162,23 @@ def params_from_mapping(doc: Any, origin: str) -> Params:
     return Params(entries, origin)
 
 
+def split_component_overrides(params: Mapping[str, Any], components: tuple[str, ...], origin: str) -> dict[str, dict[str, Any]]:
+    """Overrides for a composite model: ``{"engine.x": 1, "step_s": 2}`` ->
+    ``{"engine": {"x": 1}, ..., "self": {"step_s": 2}}``; an unknown prefix is a one-line error."""
+    out: dict[str, dict[str, Any]] = {c: {} for c in (*components, "self")}
+    for key, value in params.items():
+        head, dot, rest = str(key).partition(".")
+        if dot and head in components:
+            out[head][rest] = value
+        elif not dot:
+            out["self"][str(key)] = value
+        else:
+            raise ConfigError(
+                f'{origin}: parameter "{key}" names no component (prefix with one of {", ".join(components)}).'
+            )
+    return out
+
+
 class Model:
     """Base of plant models and controllers.
 

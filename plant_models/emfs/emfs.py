@@ -27,7 +27,7 @@ from plant_models.emfs.servo import ServoSubsystem
 from plant_models.emfs.supply import Supply
 from plant_models.integrators import kernel
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port
+from rig.model import Model, Params, Port, split_component_overrides
 
 COMPONENTS = ("igv", "pts", "fuel", "supply", "sensors")
 
@@ -58,16 +58,8 @@ def couple_servos(t: float, dt: float, hc: float, extra_flow_lpm: float,
 
 
 def split_overrides(params: Mapping[str, Any], origin: str) -> dict[str, dict[str, Any]]:
-    out: dict[str, dict[str, Any]] = {c: {} for c in (*COMPONENTS, "self")}
-    for key, value in params.items():
-        head, dot, rest = str(key).partition(".")
-        if dot and head in COMPONENTS:
-            out[head][rest] = value
-        elif not dot:
-            out["self"][key] = value
-        else:
-            raise ConfigError(f'{origin}: parameter "{key}" names no component (prefix with one of {", ".join(COMPONENTS)}).')
-    return out
+    """Per-component overrides (see :func:`rig.model.split_component_overrides`)."""
+    return split_component_overrides(params, COMPONENTS, origin)
 
 
 class EMFSPlant(Model):

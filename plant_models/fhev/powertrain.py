@@ -40,7 +40,7 @@ from plant_models.fhev import isg
 from plant_models.fhev import static as stat
 from plant_models.integrators import FloatArray, kernel, workspace
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port, load_params
+from rig.model import Model, Params, Port, load_params, split_component_overrides
 
 RPM = 30.0 / np.pi  # rad/s -> r/min
 
@@ -96,19 +96,8 @@ def couple(t: float, dt: float, hc: float,
 
 
 def split_overrides(params: Mapping[str, Any], origin: str) -> dict[str, dict[str, Any]]:
-    """``{"engine.x": 1, "coupling_step_s": ..}`` -> per component (own entries under "self")."""
-    out: dict[str, dict[str, Any]] = {c: {} for c in (*COMPONENTS, "self")}
-    for key, value in params.items():
-        head, dot, rest = str(key).partition(".")
-        if dot and head in COMPONENTS:
-            out[head][rest] = value
-        elif not dot:
-            out["self"][key] = value
-        else:
-            raise ConfigError(
-                f'{origin}: parameter "{key}" names no component (prefix with one of {", ".join(COMPONENTS)}).'
-            )
-    return out
+    """Per-component overrides (see :func:`rig.model.split_component_overrides`)."""
+    return split_component_overrides(params, COMPONENTS, origin)
 
 
 class Powertrain(Model):

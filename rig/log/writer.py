@@ -679,51 +679,33 @@ class RunLogWriter:
         The channel and its schema (signal names as number/string fields) are created on
         the first call for that message. Non-finite floats are stored as null.
         """
-        chan = self._signals.get(message)
-        if chan is None:
-            if not isinstance(message, str) or not message:
-                raise LogError(
-                    f"{self._name}: signals message name must be a non-empty str, got {message!r}"
-                )
-            chan = self._signals[message] = self._object_channel(
-                TOPIC_SIGNALS_PREFIX + message,
-                SCHEMA_SIGNALS_PREFIX + message,
-                signals_schema(message, values),
-                f"signals of {message}",
-            )
-        elif self._closed:
-            raise self._closed_error(f"signals of {message}")
-        try:
-            payload = chan.encode(values)
-        except (TypeError, AttributeError) as exc:
-            raise LogError(
-                f"{self._name}: signals of {message} must map str to number/str, got a {exc}"
-            ) from None
-        self._put(chan, log_time_ns, payload, f"signals of {message}")
+        self._keyed(self._signals, log_time_ns, message, values, TOPIC_SIGNALS_PREFIX, SCHEMA_SIGNALS_PREFIX,
+                    signals_schema, "signals of", "number/str")
 
     def node(
         self, log_time_ns: int, node: str, values: Mapping[str, float | int | str | bool]
     ) -> None:
         """Log one sample of a node's outputs/state on ``/nodes/<node>``."""
-        chan = self._nodes.get(node)
+        self._keyed(self._nodes, log_time_ns, node, values, TOPIC_NODES_PREFIX, SCHEMA_NODE_PREFIX,
+                    node_schema, "node", "bool/number/str")
+
+    def _keyed(self, channels: dict[str, Any], log_time_ns: int, name: str, values: Mapping[str, Any],
+               topic_prefix: str, schema_prefix: str, make_schema: Any, what: str, kinds: str) -> None:
+        """One JSON object on ``<topic_prefix><name>``, its channel created on first use."""
+        chan = channels.get(name)
         if chan is None:
-            if not isinstance(node, str) or not node:
-                raise LogError(f"{self._name}: node name must be a non-empty str, got {node!r}")
-            chan = self._nodes[node] = self._object_channel(
-                TOPIC_NODES_PREFIX + node,
-                SCHEMA_NODE_PREFIX + node,
-                node_schema(node, values),
-                f"node {node}",
+            if not isinstance(name, str) or not name:
+                raise LogError(f"{self._name}: {what} name must be a non-empty str, got {name!r}")
+            chan = channels[name] = self._object_channel(
+                topic_prefix + name, schema_prefix + name, make_schema(name, values), f"{what} {name}"
             )
         elif self._closed:
-            raise self._closed_error(f"node {node}")
+            raise self._closed_error(f"{what} {name}")
         try:
             payload = chan.encode(values)
         except (TypeError, AttributeError) as exc:
-            raise LogError(
-                f"{self._name}: node {node} values must map str to bool/number/str, got a {exc}"
-            ) from None
-        self._put(chan, log_time_ns, payload, f"node {node}")
+            raise LogError(f"{self._name}: {what} {name} values must map str to {kinds}, got a {exc}") from None
+        self._put(chan, log_time_ns, payload, f"{what} {name}")
 
     def stats(self, log_time_ns: int, stats: Mapping[str, Any]) -> None:
         """Log a loop statistics sample (a JSON-able nested mapping) on ``/rig/stats``."""
