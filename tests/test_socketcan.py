@@ -7,7 +7,11 @@ test skips, with the reason, where there is no vcan0. Timeouts are generous and 
 time: in the VM (TCG emulation) importing the rig takes seconds and the 1 ms loop runs late.
 
 * the EMFS fuel loop's plant and ECU roles as separate processes over vcan0, verdicts as in the
-  virtual-bus run (tests/test_two_process.py does the same over udp_multicast);
+  virtual-bus run (tests/test_two_process.py does the same over udp_multicast). The ECU process
+  starts first and the plant joins once DECU frames are on the bus, so slow start-ups cannot make
+  them miss each other; the verdicts are read at the scenario's t = 5 s (the plant's own loop
+  time, which lags the wall clock when the emulated VM cannot hold the 1 ms loop) and the RX
+  timeouts across processes are widened to RX_TIMEOUT_FACTOR cycles;
 * kernel RX filters from the DBC, own-message reception off, error frames and CAN FD frames;
 * can-utils interop: ``candump -L`` captures the rig's frames and they decode with the DBC;
   frames sent with ``cansend`` (built with rig.codec + rig.e2e) reach the ECU's node;
@@ -18,6 +22,7 @@ time: in the VM (TCG emulation) importing the rig takes seconds and the 1 ms loo
 from __future__ import annotations
 
 import fcntl
+import json
 import re
 import shutil
 import signal
@@ -191,8 +196,7 @@ def events(path: Path) -> list[tuple[int, dict[str, Any]]]:
 
 
 def run_stats(path: Path) -> dict[str, Any]:
-    import json
-
+    """The run's final statistics (RunStats.summary), from the log's metadata."""
     return {k: json.loads(v) for k, v in read_metadata(path)["run_stats"].items()}
 
 

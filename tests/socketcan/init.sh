@@ -5,7 +5,7 @@
 # (virtio PCI, 9p, can, can-raw, can-dev, vcan ... in dependency order). The script:
 #   1. loads the modules, creates vcan0 (mtu 72: CAN FD capable) and raises it and lo;
 #   2. mounts the host's root file system over 9p (mount tag from hilrig.tag=) on /mnt,
-#      with the guest's own /proc /sys /dev and fresh tmpfs on /tmp /run /dev/shm;
+#      with the guest's own /proc /sys /dev (/dev/shm, /dev/pts) and a tmpfs on DIR/tmp;
 #   3. chroots there and runs the job script the host wrote (hilrig.job=DIR: DIR/job.sh),
 #      i.e. the project's own .venv Python with pytest -m socketcan;
 #   4. writes the job's exit code to DIR/rc (read by the host) and powers off.
@@ -54,15 +54,16 @@ mount --bind /proc /mnt/proc && mount --bind /sys /mnt/sys && mount --bind /dev 
 mkdir -p /mnt/dev/shm /mnt/dev/pts
 mount -t tmpfs -o mode=1777 tmpfs /mnt/dev/shm
 mount -t devpts devpts /mnt/dev/pts
-mount -t tmpfs -o mode=1777 tmpfs /mnt/tmp
-mount -t tmpfs -o mode=755 tmpfs /mnt/run
 
 [ -n "$JOB" ] && [ -f "/mnt$JOB/job.sh" ] || die "no job script (hilrig.job=$JOB)"
+# the guest's own temporary files (TMPDIR of the job): not on the host, which stays untouched
+# (its /tmp may hold the checkout, e.g. a CI clone)
+mount -t tmpfs -o mode=1777 tmpfs "/mnt$JOB/tmp" || die "cannot mount a tmpfs on $JOB/tmp"
 say "guest up: kernel $(uname -r), vcan0 $(cat /sys/class/net/vcan0/mtu) mtu, $(grep -c ^processor /proc/cpuinfo) cpu(s)"
 
 chroot /mnt /bin/sh "$JOB/job.sh" </dev/null
 rc=$?
 echo "$rc" >"/mnt$JOB/rc.tmp" && mv "/mnt$JOB/rc.tmp" "/mnt$JOB/rc"
 say "job exit code $rc"
-umount /mnt/dev/pts /mnt/dev/shm /mnt/tmp /mnt/run /mnt/dev /mnt/sys /mnt/proc 2>/dev/null
+umount "/mnt$JOB/tmp" /mnt/dev/pts /mnt/dev/shm /mnt/dev /mnt/sys /mnt/proc 2>/dev/null
 halt
