@@ -5,13 +5,24 @@ Markers ``socketcan`` and ``netns`` are registered in pyproject.toml.
 
 from __future__ import annotations
 
+import os
 import uuid
 
 import pytest
 
 
+def _vcan0_present() -> bool:
+    return os.path.exists("/sys/class/net/vcan0")
+
+
 def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
-    """Skip ``netns``-marked tests where private network namespaces cannot be made."""
+    """Skip ``socketcan`` tests without a vcan0 interface and ``netns`` tests where private network
+    namespaces cannot be made (tests/socketcan/run-in-vm gives the first a real kernel)."""
+    if not _vcan0_present():
+        no_vcan = pytest.mark.skip(reason="no vcan0 here: run tests/socketcan/run-in-vm, or modprobe vcan")
+        for item in items:
+            if item.get_closest_marker("socketcan") is not None:
+                item.add_marker(no_vcan)
     netns_items = [item for item in items if item.get_closest_marker("netns") is not None]
     if not netns_items:
         return
