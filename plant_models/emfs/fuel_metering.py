@@ -70,10 +70,14 @@ class FuelMeteringSystem(Model):
 
     def reset(self) -> None:
         self.x = np.zeros(self.A.shape[0])
+        self._xs = [0.0] * self.A.shape[0]
+        self._c = [float(c) for c in self.C[0]]
+        self._d = float(self.D[0, 0])
         self._output(0.0)
 
     def _output(self, u: float) -> None:
-        flow_v = float(self.C[0] @ self.x) + float(self.D[0, 0]) * u
+        # floats, not numpy: at 1 kHz the 2-state products cost less than numpy's call overhead
+        flow_v = sum(c * xi for c, xi in zip(self._c, self._xs, strict=True)) + self._d * u
         metered_pph = max(0.0, flow_v * self._pph_per_volt)  # a valve cannot flow backwards
         if self.inputs.get("backup", 0.0) >= 0.5:
             metered_pph = max(metered_pph, self._backup_flow)
@@ -89,9 +93,15 @@ class FuelMeteringSystem(Model):
             self._ad = self._Ad.tolist()
             self._bd = self._Bd.tolist()
         u = self.inputs["command_v"]
-        x = self.x.tolist()  # a 2-state update in floats: ~10x cheaper than numpy's small matmul
-        self.x[:] = [sum(a * xi for a, xi in zip(row, x, strict=True)) + b * u
-                     for row, b in zip(self._ad, self._bd, strict=True)]
+        x = self._xs
+        if len(x) == 2:  # the minimal realisation: written out
+            (a00, a01), (a10, a11) = self._ad
+            b0, b1 = self._bd
+            x = [a00 * x[0] + a01 * x[1] + b0 * u, a10 * x[0] + a11 * x[1] + b1 * u]
+        else:
+            x = [sum(a * xi for a, xi in zip(row, x, strict=True)) + b * u for row, b in zip(self._ad, self._bd, strict=True)]
+        self._xs = x
+        self.x[:] = x
         self._output(u)
 
     def states(self) -> dict[str, float]:
