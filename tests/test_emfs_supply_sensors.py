@@ -71,3 +71,21 @@ def test_sensor_noise_repeats_with_its_seed() -> None:
             vals.append(m.outputs["supply_pressure_bar"])
         out.append(vals)
     assert out[0] == out[1] and len(set(out[0])) > 1
+
+
+def test_exact_step_matches_a_fine_ode3_of_the_same_equations() -> None:
+    """supply.advance (exact per regime, 0.1 ms) against ODE3 of supply.rhs at 2 us."""
+    from plant_models.emfs import supply
+    from plant_models.integrators import ode3_advance, workspace
+
+    m = Supply()
+    u = np.array([2500.0, 3.0])
+    xa, xb = supply.initial_state(m.p), supply.initial_state(m.p)
+    xa[supply.X_SPEED] = xb[supply.X_SPEED] = 2000.0
+    for k in range(500):  # 0.5 s: pressure build-up, regulator opening, speed ramp
+        supply.advance(k * 1e-3, xa, u, m.p, 1e-4, 10, workspace(2))
+        for j in range(500):
+            ode3_advance(supply.rhs, k * 1e-3 + j * 2e-6, xb, u, m.p, 2e-6, 1, workspace(2))
+            supply.post_step(0.0, xb, u, m.p)
+    assert xa[supply.X_SPEED] == pytest.approx(xb[supply.X_SPEED], rel=1e-3)
+    assert xa[supply.X_P] == pytest.approx(xb[supply.X_P], rel=2e-3)

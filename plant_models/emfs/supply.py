@@ -7,7 +7,8 @@ regulator valve holds the supply at 9 bar (III). Model:
 - drive: the inverter's speed ramp and the motor's mechanical lag as a first-order response of the
   pump speed n to the speed set-point, rate-limited:  dn/dt = clamp((n_set - n) / tau_m, +-a_max);
 - pump: positive displacement with volumetric efficiency, Q_p = D n eta_v;
-- supply line: dP/dt = beta / V (Q_p - Q_reg(P) - Q_load - c_leak P);
+- supply line: dP/dt = beta / V (Q_p - Q_reg(P) - Q_load - c_leak P), solved exactly per step
+  within each regime (see :func:`advance`; :func:`rhs` is the same equation, for analysis);
 - regulator: a relief-type regulator that opens past its cracking pressure with the gain that
   holds 9 bar at the rated flow, Q_reg = K_reg max(0, P - P_crack).
 The load flow Q_load (the servos' and the metering valve's consumption) is an input.
@@ -22,7 +23,7 @@ from typing import Any, ClassVar
 import numpy as np
 
 from plant_models.compiled import CompiledModel, Kernels
-from plant_models.integrators import FloatArray, kernel, ode3_substeps
+from plant_models.integrators import FloatArray, kernel
 from rig.model import Params, Port
 
 PA_PER_BAR = 1.0e5
@@ -89,7 +90,37 @@ def outputs(t: float, x: Any, u: Any, p: Any, y: Any) -> None:  # pragma: no cov
 
 @kernel
 def advance(t: float, x: Any, u: Any, p: Any, h: float, n: int, w: Any) -> float:  # pragma: no cover - compiled
-    return ode3_substeps(rhs, post_step, t, x, u, p, h, n, w)
+    """n steps of h, each solved exactly: both equations are linear within a regime (drive on its
+    ramp or on its lag; regulator shut or open), so each step is an exponential decay towards the
+    regime's equilibrium, stable for any h (the ODE3 of :func:`rhs` would need h < 5e-5 s for the
+    stiff line: beta/V K_reg = 4.8e4 1/s). The regime is taken at the start of each step."""
+    n_set = min(max(u[U_SPEED_SET], 0.0), p[P_NMAX])
+    q_load = u[U_LOAD_FLOW] * M3S_PER_LPM
+    decay_n = math.exp(-h / p[P_TAU])
+    for _ in range(n):
+        # drive: first-order lag towards the set-point, rate-limited by the inverter's ramp
+        gap = n_set - x[X_SPEED]
+        if abs(gap) / p[P_TAU] > p[P_AMAX]:
+            step = p[P_AMAX] * h
+            x[X_SPEED] += step if gap > 0.0 else -step
+        else:
+            x[X_SPEED] = n_set - gap * decay_n
+        # line: dP/dt = a (b - P) with the regulator open (P > P_crack) or shut
+        q_p = p[P_DISP] * max(x[X_SPEED], 0.0) * p[P_ETAV]
+        if x[X_P] > p[P_CRACK]:
+            g = p[P_KREG] + p[P_LEAK]
+            b = (q_p - q_load + p[P_KREG] * p[P_CRACK]) / g
+        else:
+            g = p[P_LEAK]
+            b = (q_p - q_load) / g if g > 0.0 else 1e30
+        a = p[P_BETA_V] * g
+        if a > 0.0:
+            x[X_P] = b + (x[X_P] - b) * math.exp(-a * h)
+        else:
+            x[X_P] += p[P_BETA_V] * (q_p - q_load) * h
+        post_step(t, x, u, p)
+        t += h
+    return t
 
 
 def initial_state(p: FloatArray) -> FloatArray:

@@ -45,9 +45,9 @@ drive_max_acceleration_rpm_per_s:
   unit: "r/min/s"
   source: "chosen: the inverter's acceleration ramp (0 to 4500 r/min in 1.5 s)"
 substep_s:
-  value: 2.0e-5
+  value: 1.0e-4
   unit: "s"
-  source: "chosen: ODE3; the line stiffness beta/V K_reg = 4.8e4 1/s gives h lambda = 0.96 at 2e-5 s, inside ODE3's stability bound 2.51 (the servos keep the paper's 1e-5 s)"
+  source: "chosen: the exact per-regime step (supply.py advance) is stable at any step; 0.1 ms keeps the regime switch (regulator opening) within 0.1 ms, against the line's ~20 ms time constant"
 initial_speed_rpm:
   value: 0.0
   unit: "r/min"
