@@ -195,6 +195,9 @@ class _Role:
         self.tx: list[_Tx] = []
         self.rx: dict[tuple[int, bool], _Rx] = {}
         self.own_ids: set[tuple[int, bool]] = set()
+        # no RX timeout can expire before this time: receptions only move deadlines later, so the
+        # per-message check runs only once it has passed (then it is worked out again)
+        self.timeouts_after_ns = -1
 
 
 @dataclass
@@ -544,15 +547,8 @@ class Rig:
                 for role in roles:
                     for frame in role.bus.drain():
                         self._receive(role, frame, log_ns, t_rel, stats, e2e_counts, known_ids)
-                    for rx in role.rx.values():
-                        if rx.timeout_ns and not rx.timed_out and t_rel - rx.last_ns > rx.timeout_ns:
-                            rx.timed_out = True
-                            rx.values["$timeout"] = 1.0
-                            rx.values["$valid"] = 0.0
-                            stats.timeouts += 1
-                            if log is not None:
-                                log.event(log_ns, "timeout", f'{role.name}: message "{rx.msg.name}" not received for '
-                                          f"{rx.timeout_ns / 1e6:g} ms", role=role.name, message=rx.msg.name)
+                    if t_rel > role.timeouts_after_ns:
+                        self._check_timeouts(role, t_rel, log_ns, stats)
 
                 # 2. nodes
                 t_s = t_rel / 1e9
@@ -629,6 +625,26 @@ class Rig:
             "timeouts": stats.timeouts,
         }
 
+    def _check_timeouts(self, role: _Role, t_rel: int, log_ns: int, stats: RunStats) -> None:
+        log = self._log
+        earliest = None
+        for rx in role.rx.values():
+            if not rx.timeout_ns or rx.timed_out:
+                continue
+            if t_rel - rx.last_ns > rx.timeout_ns:
+                rx.timed_out = True
+                rx.values["$timeout"] = 1.0
+                rx.values["$valid"] = 0.0
+                stats.timeouts += 1
+                if log is not None:
+                    log.event(log_ns, "timeout", f'{role.name}: message "{rx.msg.name}" not received for '
+                              f"{rx.timeout_ns / 1e6:g} ms", role=role.name, message=rx.msg.name)
+            else:
+                due = rx.last_ns + rx.timeout_ns
+                earliest = due if earliest is None or due < earliest else earliest
+        # timed-out messages are checked again once received (they reset their deadline)
+        role.timeouts_after_ns = earliest if earliest is not None else (1 << 62)
+
     def _receive(self, role: _Role, frame: can.Message, log_ns: int, t_rel: int, stats: RunStats,
                  e2e_counts: dict[str, int], known_ids: set[tuple[int, bool]]) -> None:
         key = (frame.arbitration_id, frame.is_extended_id)
@@ -677,6 +693,8 @@ class Rig:
         if rx.timed_out and log is not None:
             log.event(log_ns, "timeout_end", f'{role.name}: message "{rx.msg.name}" received again',
                       role=role.name, message=rx.msg.name)
+        if rx.timed_out:
+            role.timeouts_after_ns = -1  # re-arm its timeout
         rx.timed_out = False
         rx.values["$timeout"] = 0.0
         rx.values["$valid"] = 1.0

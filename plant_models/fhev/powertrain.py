@@ -227,7 +227,9 @@ class Powertrain(Model):
 
     def _publish(self) -> None:
         """Component output vectors (left by ``couple``) -> named ports."""
-        ye, yi, yh, yd, y = self.ye, self.yi, self.yh, self.yd, self.outputs
+        # lists: indexing them is cheaper than numpy scalar access, 23 times a step
+        ye, yi, yh, yd = self.ye.tolist(), self.yi.tolist(), self.yh.tolist(), self.yd.tolist()
+        y = self.outputs
         u = self.inputs
         n_e = float(yd[dl.Y_ENGINE_SPEED_RPM])
         fired = u["ignition_enable"] >= 0.5 and u["fuel_enable"] >= 0.5
