@@ -465,8 +465,9 @@ def test_socketcan_vcan0_kernel_filters() -> None:
         assert rx.kernel_filtering and rx.is_fd and rx.interface == "socketcan"
         for ident in (0x54, 0x55, 0x56):
             tx.send(frame(ident))
-        time.sleep(0.05)
-        assert [m.arbitration_id for m in rx.drain()] == [0x55]
+        tx.send(frame(0x55))  # a marker behind the three: once it is in, the others have been filtered
+        got_ids = [m.arbitration_id for m in (rx.recv(1.0), rx.recv(1.0)) if m is not None]
+        assert got_ids == [0x55, 0x55] and rx.drain() == []
         rx.set_filters(None)
         tx.send(can.Message(arbitration_id=0x77, data=bytes(64), is_fd=True))
         got = rx.recv(1.0)
