@@ -304,11 +304,6 @@ def outputs(t: float, x: FloatArray, u: FloatArray, p: FloatArray, y: FloatArray
     y[Y_SUPPLY_PRESSURE_BAR] = u[U_SUPPLY_PRESSURE_BAR]
 
 
-# ode3_advance's own code, inlined at the numba IR level so that the kernel call inside the loops
-# below is static: passing a kernel dispatcher as a value into the cached ode3_advance makes the
-# caller uncacheable and fills ode3_advance's cache index with one entry per kernel.
-
-
 @kernel
 def advance(t: float, x: FloatArray, u: FloatArray, p: FloatArray, h: float, n: int,
             w: FloatArray) -> float:  # pragma: no cover - compiled
