@@ -1,0 +1,52 @@
+"""The ``rig`` command: one module per command, each with ``add_subparser`` (as cantools does).
+
+    rig run CONFIG [--role R ...] [--clock virtual|wall] [--duration S] [--bus SPEC] [--log PATH|--no-log]
+    rig dbc check FILE ...
+    rig log info FILE
+    rig log export FILE --format csv|candump|asc [-o OUT] [--message NAME ...]
+    rig plot FILE [-o OUT.png] [--layout NAME] [--signal M.S ...] [--node n.port ...] [--from S] [--to S]
+
+Every error the rig raises on purpose is printed as one line ``rig: error: ...`` with exit code 2;
+a run that fails (a node raised, a thread died) exits 1 after its log has been closed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from rig.errors import RigError, RunError
+
+#: command modules of this package, in the order ``rig --help`` lists them
+COMMANDS = ("run", "dbc", "log", "plot")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="rig", description="HIL rig controller: CAN (DBC), real-time loop, MCAP logs.")
+    sub = p.add_subparsers(dest="command", required=True)
+    for name in COMMANDS:
+        importlib.import_module(f"rig.cli.{name}").add_subparser(sub)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except RunError as exc:
+        print(f"rig: run failed: {exc}", file=sys.stderr)
+        return 1
+    except RigError as exc:
+        print(f"rig: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rig: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
