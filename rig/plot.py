@@ -315,33 +315,15 @@ def _config_meta(meta: _Meta, data: bytes) -> None:
     nodes = doc.get("nodes") if isinstance(doc, dict) else None
     if not isinstance(nodes, dict):
         return
-    from rig.registry import BUILTIN_MODELS, resolve_model
-
     for node, ndoc in nodes.items():
         if not isinstance(ndoc, dict):
             continue
-        model = ndoc.get("model")
         params = ndoc.get("params")
         outs = params.get("outputs") if isinstance(params, dict) else None
-        if model == "profile" and isinstance(outs, dict):
+        if ndoc.get("model") == "profile" and isinstance(outs, dict):
             for port, pdoc in outs.items():
                 if isinstance(pdoc, dict) and "unit" in pdoc:
                     meta.node_units[(str(node), str(port))] = _norm_unit(str(pdoc["unit"]))
-            continue
-        # only the rig's own models: a log must not make us import whatever it names
-        if not isinstance(model, str) or model not in BUILTIN_MODELS:
-            continue
-        try:
-            cls = resolve_model(model, "plot")
-        except ConfigError:
-            continue
-        for ports_name in ("INPUTS", "OUTPUTS"):
-            ports = getattr(cls, ports_name, None)
-            if isinstance(ports, dict):
-                for port, p in ports.items():
-                    unit = getattr(p, "unit", None)
-                    if isinstance(unit, str):
-                        meta.node_units[(str(node), str(port))] = _norm_unit(unit)
 
 
 # ---------------------------------------------------------------------- data

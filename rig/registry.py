@@ -1,50 +1,88 @@
-"""Model registry: short names -> ``module:Class``, imported lazily, extensible by entry points.
+"""Model registry: short names -> ``module:Class``, imported lazily, registered by entry points.
 
 A rig config names a node's model either by a registered short name (``emfs.fuel_metering``) or by
-an import path (``my_pkg.models:Pump``). Third-party packages add names through the entry-point
-group ``rig.models``.
+an import path (``my_pkg.models:Pump``). Every short name but one comes from the entry-point group
+``rig.models`` of an installed distribution; this project's own models are registered there by its
+pyproject.toml exactly as a third-party package registers its own, so the runtime names no
+application package. The one built-in name is the rig's own stimulus node ``profile``
+(:class:`rig.nodes.Profile`): it is part of the runtime, so it works without any distribution
+metadata (a checkout on ``PYTHONPATH``) and no distribution can take the name over.
+
+A short name registered twice (by two distributions, or by one and the rig) is an error naming
+both, raised when a config uses the name or when :func:`known_models` lists the names.
 """
 
 from __future__ import annotations
 
 import importlib
+from dataclasses import dataclass
 from functools import cache
 from importlib.metadata import entry_points
+from typing import Final
 
 from rig.errors import ConfigError
 
-BUILTIN_MODELS: dict[str, str] = {
-    "profile": "rig.nodes:Profile",
-    "emfs.fuel_metering": "plant_models.emfs.fuel_metering:FuelMeteringSystem",
-    "decu.fuel_flow": "controllers.decu.fuel_flow:FuelFlowController",
-    "decu": "controllers.decu.decu:DECU",
-    "emfs.plant": "plant_models.emfs.emfs:EMFSPlant",
-    "fhev.powertrain": "plant_models.fhev.powertrain:Powertrain",
-    "vcu.engine_start": "controllers.vcu.engine_start:EngineStartVCU",
-    "fhev.engine": "plant_models.fhev.engine:Engine",
-    "fhev.isg": "plant_models.fhev.isg:ISG",
-    "fhev.hydraulics": "plant_models.fhev.hydraulics:ClutchHydraulics",
-    "fhev.driveline": "plant_models.fhev.driveline:Driveline",
-}
+ENTRY_POINT_GROUP: Final = "rig.models"
 
-ENTRY_POINT_GROUP = "rig.models"
+#: the runtime's own nodes (not an application package)
+RIG_MODELS: Final[dict[str, str]] = {"profile": "rig.nodes:Profile"}
+
+#: the provider named for :data:`RIG_MODELS` in a duplicate-name error
+RIG_PROVIDER: Final = "the rig (built in)"
+
+
+@dataclass(frozen=True)
+class Registration:
+    """One short name's target and who registered it (a distribution's name, or the rig)."""
+
+    name: str
+    target: str  # "module:Class"
+    provider: str
 
 
 @cache
-def _entry_point_models() -> dict[str, str]:
-    return {ep.name: ep.value for ep in entry_points(group=ENTRY_POINT_GROUP)}
+def registrations() -> dict[str, tuple[Registration, ...]]:
+    """Every registration of every short name, built-in first, then by distribution name."""
+    found: dict[str, list[Registration]] = {
+        name: [Registration(name, target, RIG_PROVIDER)] for name, target in RIG_MODELS.items()
+    }
+    eps = sorted(
+        entry_points(group=ENTRY_POINT_GROUP),
+        key=lambda ep: (ep.name, ep.dist.name if ep.dist is not None else ""),
+    )
+    for ep in eps:
+        provider = f'distribution "{ep.dist.name}"' if ep.dist is not None else "an entry point"
+        found.setdefault(ep.name, []).append(Registration(ep.name, ep.value, provider))
+    return {name: tuple(regs) for name, regs in found.items()}
+
+
+def _duplicate_error(where: str, regs: tuple[Registration, ...]) -> ConfigError:
+    both = " and ".join(f"{r.provider} ({r.target})" for r in regs)
+    return ConfigError(
+        f'{where}: model "{regs[0].name}" is registered {len(regs)} times, by {both}; '
+        f'uninstall one or name the class as "module:Class".'
+    )
 
 
 def known_models() -> dict[str, str]:
-    return {**_entry_point_models(), **BUILTIN_MODELS}
+    """Short name -> ``module:Class`` of every registered model; ConfigError on a duplicate."""
+    out: dict[str, str] = {}
+    for name, regs in sorted(registrations().items()):
+        if len(regs) > 1:
+            raise _duplicate_error(f'entry points "{ENTRY_POINT_GROUP}"', regs)
+        out[name] = regs[0].target
+    return out
 
 
 def resolve_model(name: str, where: str) -> type:
     """The model class named ``name`` (short name or ``module:Class``); ``where`` prefixes errors."""
-    target = known_models().get(name, name)
+    regs = registrations().get(name)
+    if regs is not None and len(regs) > 1:
+        raise _duplicate_error(where, regs)
+    target = regs[0].target if regs else name
     if ":" not in target:
         raise ConfigError(
-            f'{where}: unknown model "{name}" (known: {", ".join(sorted(known_models()))}; or use "module:Class").'
+            f'{where}: unknown model "{name}" (known: {", ".join(sorted(registrations()))}; or use "module:Class").'
         )
     module_name, _, attr = target.partition(":")
     try:
