@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from controllers.decu.fuel_flow import interp
+from controllers.blocks import PI, SlewLimiter, Table1D
 from rig.model import Params
 
 FAULT_IGV_FEEDBACK_LOST = 1
@@ -32,65 +32,69 @@ FAULT_E2E = 6
 
 @dataclass
 class PositionLoop:
-    """One actuator's PI loop; all values in V, mm and s."""
+    """One actuator's position loop; all values in V, mm and s.
+
+    ``schedule``: PLA [deg] -> position target [mm]; ``demand``: the target, rate-limited [mm/s];
+    ``pi``: solenoid voltage [V] for the position error [mm], feed-forward the null voltage, forward
+    Euler, separation band ``integrate_within_mm``.
+    """
 
     name: str
     null_v: float
-    kp: float
-    ki: float
-    v_min: float
-    v_max: float
     stroke_mm: float
     range_tol_mm: float
-    rate_mm_s: float
     safe_offset_v: float
-    integrate_within_mm: float
-    schedule_deg: list[float]
-    schedule_mm: list[float]
-    integral_v: float = 0.0
-    demand_mm: float | None = None
+    schedule: Table1D
+    demand: SlewLimiter
+    pi: PI
+    engaged: bool = False  # the demand starts from the measured position on the first control step
 
     @classmethod
     def from_params(cls, params: Params, prefix: str) -> PositionLoop:
         n = params.number
         xs = params.vector(f"{prefix}_schedule_pla_deg")
+        ys = params.vector(f"{prefix}_schedule_position_mm", length=len(xs))
         return cls(
             name=prefix.upper(),
             null_v=n(f"{prefix}_null_voltage_v", minimum=0.0, maximum=12.0),
-            kp=n(f"{prefix}_kp_v_per_mm", minimum=0.0),
-            ki=n(f"{prefix}_ki_v_per_mm_s", minimum=0.0),
-            v_min=n("solenoid_min_v", minimum=0.0),
-            v_max=n("solenoid_max_v", maximum=12.0),
             stroke_mm=n(f"{prefix}_stroke_mm", minimum=1e-3),
             range_tol_mm=n("position_range_tolerance_mm", minimum=0.0),
-            rate_mm_s=n(f"{prefix}_demand_rate_mm_per_s", minimum=0.0),
             safe_offset_v=n("safe_retract_offset_v", minimum=0.0),
-            integrate_within_mm=n("integrate_within_mm", minimum=0.0),
-            schedule_deg=xs,
-            schedule_mm=params.vector(f"{prefix}_schedule_position_mm", length=len(xs)),
+            schedule=Table1D(f"{prefix}_schedule_pla_deg", xs, ys, params.origin),
+            demand=SlewLimiter(n(f"{prefix}_demand_rate_mm_per_s", minimum=0.0)),
+            pi=PI(n(f"{prefix}_kp_v_per_mm", minimum=0.0), n(f"{prefix}_ki_v_per_mm_s", minimum=0.0),
+                  n("solenoid_min_v", minimum=0.0), n("solenoid_max_v", maximum=12.0),
+                  band=n("integrate_within_mm", minimum=0.0), form="forward"),
         )
+
+    @property
+    def integral_v(self) -> float:
+        """The PI's integral [V]: the null drift and load it has taken up."""
+        return self.pi.integral
+
+    @property
+    def demand_mm(self) -> float | None:
+        """The rate-limited position demand [mm], None before the first control step."""
+        return self.demand.value if self.engaged else None
 
     def in_range(self, position_mm: float) -> bool:
         return -self.range_tol_mm <= position_mm <= self.stroke_mm + self.range_tol_mm
 
     def control(self, pla_deg: float, position_mm: float, dt: float) -> float:
         """Closed-loop solenoid voltage for this PLA and measured position."""
-        target = interp(pla_deg, self.schedule_deg, self.schedule_mm)
-        if self.demand_mm is None:
-            self.demand_mm = position_mm  # start from where the actuator is: no jump
-        step = self.rate_mm_s * dt
-        self.demand_mm += min(step, max(-step, target - self.demand_mm))
-        e = self.demand_mm - position_mm
-        v = self.null_v + self.kp * e + self.integral_v
-        # integrate near the target only (integrator separation) and never against a limit
-        if abs(e) <= self.integrate_within_mm and (v < self.v_max or e < 0.0) and (v > self.v_min or e > 0.0):
-            self.integral_v += self.ki * e * dt
-        return min(self.v_max, max(self.v_min, v))
+        target = self.schedule.lookup(pla_deg)
+        if not self.engaged:
+            self.demand.reset(position_mm)  # start from where the actuator is: no jump
+            self.engaged = True
+        e = self.demand.step(target, dt) - position_mm
+        # integrates near the target only (integrator separation) and never against a limit
+        return self.pi.step(e, self.null_v, dt)
 
     def safe_voltage(self) -> float:
         """Open-loop retraction to the end stop."""
-        return max(self.v_min, self.null_v - self.safe_offset_v)
+        return max(self.pi.lo, self.null_v - self.safe_offset_v)
 
     def reset(self) -> None:
-        self.integral_v = 0.0
-        self.demand_mm = None
+        self.pi.reset()
+        self.demand.reset()
+        self.engaged = False

@@ -10,27 +10,16 @@ integrator frozen; PLA lost -> fault 7, demand held at the idle flow.
 
 from __future__ import annotations
 
-import bisect
 from pathlib import Path
 from typing import ClassVar
 
+from controllers.blocks import PI, SlewLimiter, Table1D
 from rig.model import Model, Port
 
 FAULT_NONE = 0
 FAULT_FUEL_FLOW_FEEDBACK_LOST = 5
 FAULT_PLA_LOST = 7
 MODE_INIT, MODE_RUN, MODE_SAFE, MODE_SHUTDOWN = 0, 1, 2, 3
-
-
-def interp(x: float, xs: list[float], ys: list[float]) -> float:
-    """Piecewise-linear table look-up, held constant outside the table."""
-    if x <= xs[0]:
-        return ys[0]
-    if x >= xs[-1]:
-        return ys[-1]
-    i = bisect.bisect_right(xs, x)
-    x0, x1, y0, y1 = xs[i - 1], xs[i], ys[i - 1], ys[i]
-    return y0 + (y1 - y0) * (x - x0) / (x1 - x0)
 
 
 class FuelFlowController(Model):
@@ -55,49 +44,52 @@ class FuelFlowController(Model):
 
     def reset(self) -> None:
         p = self.params
-        self._xs = p.vector("pla_schedule_deg")
-        self._ys = p.vector("pla_schedule_pph", length=len(self._xs))
-        self._rate = p.number("demand_rate_pph_per_s", minimum=0.0)
+        xs = p.vector("pla_schedule_deg")
+        self._schedule = Table1D("pla_schedule_deg", xs, p.vector("pla_schedule_pph", length=len(xs)), p.origin)
+        self._demand = SlewLimiter(p.number("demand_rate_pph_per_s", minimum=0.0))
         self._ff = 1.0 / (p.number("plant_dc_gain", minimum=1e-9) * p.number("pph_per_volt", minimum=1e-9))
-        self._kp = p.number("kp_v_per_pph", minimum=0.0)
-        self._ki = p.number("ki_v_per_pph_s", minimum=0.0)
-        self._umin = p.number("command_min_v")
-        self._umax = p.number("command_max_v")
+        # forward Euler: the command uses the integral of the previous steps
+        self._pi = PI(p.number("kp_v_per_pph", minimum=0.0), p.number("ki_v_per_pph_s", minimum=0.0),
+                      p.number("command_min_v"), p.number("command_max_v"), form="forward")
         self._tol = p.number("flow_tolerance_pph", minimum=0.0)
-        self.integral_v = 0.0
-        self.demand_pph = 0.0
         self.outputs.update({k: port.default for k, port in self.OUTPUTS.items()})
+
+    @property
+    def integral_v(self) -> float:
+        """The PI's integral [V]."""
+        return self._pi.integral
+
+    @property
+    def demand_pph(self) -> float:
+        """The rate-limited demanded flow [PPH]."""
+        return self._demand.value
 
     def step(self, t: float, dt: float) -> None:
         u = self.inputs
         y = self.outputs
         if u["run_request"] < 0.5:
-            self.integral_v = 0.0
-            self.demand_pph = 0.0
-            y.update(command_v=self._umin, cutoff=1.0, demand_pph=0.0, mode=MODE_SHUTDOWN,
+            self._pi.reset()
+            self._demand.reset()
+            y.update(command_v=self._pi.lo, cutoff=1.0, demand_pph=0.0, mode=MODE_SHUTDOWN,
                      fault=FAULT_NONE, on_target=0.0)
             return
         fault = FAULT_NONE
         if u["pla_valid"] >= 0.5:
-            target = interp(u["pla_deg"], self._xs, self._ys)
+            target = self._schedule.lookup(u["pla_deg"])
         else:
-            target = self._ys[0]
+            target = self._schedule.ys[0]
             fault = FAULT_PLA_LOST
-        step_max = self._rate * dt
-        self.demand_pph += min(step_max, max(-step_max, target - self.demand_pph))
-        ff = self.demand_pph * self._ff
+        demand = self._demand.step(target, dt)
+        ff = demand * self._ff
         if u["flow_valid"] >= 0.5:
-            error = self.demand_pph - u["flow_pph"]
-            v = ff + self._kp * error + self.integral_v
-            # clamping anti-windup: integrate only while the command is not pushed past a limit
-            if (v < self._umax or error < 0.0) and (v > self._umin or error > 0.0):
-                self.integral_v += self._ki * error * dt
+            error = demand - u["flow_pph"]
+            command = self._pi.step(error, ff, dt)  # clamping anti-windup at the command range
             on_target = 1.0 if abs(error) <= self._tol else 0.0
         else:
             fault = FAULT_FUEL_FLOW_FEEDBACK_LOST
-            v = ff + self.integral_v
+            command = self._pi.hold(ff)  # open loop on the feed-forward, integrator frozen
             on_target = 0.0
-        y.update(command_v=min(self._umax, max(self._umin, v)), cutoff=0.0, demand_pph=self.demand_pph,
+        y.update(command_v=command, cutoff=0.0, demand_pph=demand,
                  mode=MODE_RUN, fault=fault, on_target=on_target)
 
     def states(self) -> dict[str, float]:
