@@ -66,11 +66,9 @@ def _negative_zero(x: Any) -> bool:
 class _Generator:
     """Builds the Python source of one message's encoder/decoder variants."""
 
-    def __init__(self, message: Message, sigs: list[_Sig], root: _Node, ns: dict[str, Any]) -> None:
-        self.message = message
+    def __init__(self, message: Message, root: _Node, ns: dict[str, Any]) -> None:
         self.name = message.name
         self.length = message.length
-        self.sigs = sigs
         self.root = root
         self.ns = ns
         self.n_const = 0

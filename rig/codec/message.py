@@ -86,7 +86,6 @@ class CompiledMessage:
         self.signal_names: tuple[str, ...] = tuple(s.name for s in message.signals)
         self._signals: dict[str, Signal] = {s.name: s for s in message.signals}
         sigs = [_make_sig(message, i, s) for i, s in enumerate(message.signals)]
-        self._sigs = sigs
         root = _build_tree(message, {s.name: s for s in sigs})
         _check_node(message, root, set())
         self._ref = _Reference(message, root)
@@ -103,7 +102,7 @@ class CompiledMessage:
             "_bad_mux": self._ref.bad_mux,
             "_float_choice": self._float_choice,
         }
-        self._gen = _Generator(message, sigs, root, self._ns)
+        self._gen = _Generator(message, root, self._ns)
         self._variants: dict[tuple[str, bool, bool], Callable[..., Any]] = {}
         self._lock = threading.Lock()  # generation shares the namespace and its counters
         self.encode = cast("_EncodeFn", self._ns[self._gen.encoder(True, True, entry=True)])

@@ -49,7 +49,7 @@ def _c_float32_bits(value: Any) -> int:
 
 
 class _Reference:
-    """cantools' algorithm step by step, on the same plan: errors and odd inputs."""
+    """cantools' algorithm step by step, on the signal tree: errors and odd inputs."""
 
     def __init__(self, message: Message, root: _Node) -> None:
         self.name = message.name

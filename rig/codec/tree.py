@@ -33,8 +33,10 @@ from rig.errors import CodecError
 SignalValue = float | int | str
 #: A value ``decode`` may return: ``NamedSignalValue`` only with ``decode_choices=True``.
 DecodedValue = float | int | str | NamedSignalValue
+#: A frame ``decode`` accepts.
 Data = bytes | bytearray | memoryview
 
+# struct codes and packers of byte-aligned integer and IEEE float signals, by bit length
 _STRUCT_INT = {8: "B", 16: "H", 32: "I", 64: "Q"}
 _STRUCT_FLOAT = {16: "e", 32: "f", 64: "d"}
 _FLOAT_PACK = {n: struct.Struct("<" + c).pack for n, c in _STRUCT_FLOAT.items()}
@@ -43,7 +45,7 @@ _FLOAT_UNPACK = {n: struct.Struct("<" + c).unpack for n, c in _STRUCT_FLOAT.item
 
 @dataclass(eq=False)
 class _Sig:
-    """Everything the generator needs about one signal, precomputed."""
+    """Everything the generator and the reference path need about one signal, precomputed."""
 
     idx: int
     signal: Signal
