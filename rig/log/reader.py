@@ -35,12 +35,15 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from operator import itemgetter
 from pathlib import Path
-from typing import IO, Any, Final
+from typing import IO, TYPE_CHECKING, Any, Final
 
 from rig.errors import LogError
-from rig.log.schemas import SCHEMA_FRAME
-from rig.log.writer import (
+from rig.log.records import (
+    FOOTER_SIZE,
     MAGIC,
+    MESSAGE_HEAD,
+    MESSAGE_HEAD_SIZE,
+    MESSAGE_INDEX_PREFIX,
     OP_ATTACHMENT,
     OP_ATTACHMENT_INDEX,
     OP_CHANNEL,
@@ -55,32 +58,41 @@ from rig.log.writer import (
     OP_METADATA_INDEX,
     OP_SCHEMA,
     OP_STATISTICS,
+    PREFIX,
+    PREFIX_SIZE,
+    AttachmentIndex,
+    Channel,
+    Cursor,
+    Metadata,
+    MetadataIndex,
+    Schema,
+    Short,
+    Statistics,
+    op_name,
+    read_attachment,
+    read_attachment_head,
+    read_attachment_index,
+    read_channel,
+    read_chunk_head,
+    read_chunk_index,
+    read_footer,
+    read_header,
+    read_metadata_index,
+    read_schema,
+    read_statistics,
+    summary_crc,
 )
+from rig.log.records import read_metadata as read_metadata_record
+from rig.log.schemas import SCHEMA_FRAME
 
-_OP_NAMES: Final = {
-    0x01: "Header",
-    0x02: "Footer",
-    0x03: "Schema",
-    0x04: "Channel",
-    0x05: "Message",
-    0x06: "Chunk",
-    0x07: "MessageIndex",
-    0x08: "ChunkIndex",
-    0x09: "Attachment",
-    0x0A: "AttachmentIndex",
-    0x0B: "Statistics",
-    0x0C: "Metadata",
-    0x0D: "MetadataIndex",
-    0x0E: "SummaryOffset",
-    0x0F: "DataEnd",
-}
-_FOOTER_LEN: Final = 9 + 20
-_REC = struct.Struct("<BQ")
-_MSG_HEAD = struct.Struct("<HIQQ")
+if TYPE_CHECKING:
+    pass
+
 _LOOSE_GROUP: Final = 4096
 _BIG_ENDIAN: Final = sys.byteorder == "big"
 
 PathLike = str | Path
+#: where problems of a damaged log go: None = raise one LogError at the end, a list = append
 Problems = list[str] | None
 
 
@@ -120,81 +132,7 @@ class LogInfo:
     compression: list[str] = field(default_factory=list)
 
 
-# ---------------------------------------------------------------------- parsing helpers
-class _Short(Exception):
-    """A record body ended before its fields did."""
-
-
-class _Cur:
-    """Cursor over one record body."""
-
-    __slots__ = ("data", "end", "pos")
-
-    def __init__(self, data: bytes, pos: int = 0, end: int | None = None) -> None:
-        self.data = data
-        self.pos = pos
-        self.end = len(data) if end is None else end
-
-    def take(self, n: int) -> bytes:
-        p = self.pos
-        if n < 0 or p + n > self.end:
-            raise _Short
-        self.pos = p + n
-        return self.data[p : p + n]
-
-    def unpack(self, st: struct.Struct) -> tuple[Any, ...]:
-        p = self.pos
-        if p + st.size > self.end:
-            raise _Short
-        self.pos = p + st.size
-        return st.unpack_from(self.data, p)
-
-    def u16(self) -> int:
-        return int(self.unpack(_U16)[0])
-
-    def u32(self) -> int:
-        return int(self.unpack(_U32)[0])
-
-    def u64(self) -> int:
-        return int(self.unpack(_U64)[0])
-
-    def string(self) -> str:
-        return self.take(self.u32()).decode("utf-8", errors="replace")
-
-    def string_map(self) -> dict[str, str]:
-        n = self.u32()
-        end = self.pos + n
-        if end > self.end:
-            raise _Short
-        out: dict[str, str] = {}
-        while self.pos < end:
-            key = self.string()
-            out[key] = self.string()
-        return out
-
-
-_U16 = struct.Struct("<H")
-_U32 = struct.Struct("<I")
-_U64 = struct.Struct("<Q")
-
-
-@dataclass
-class _Chan:
-    id: int
-    schema_id: int
-    topic: str
-    encoding: str
-    metadata: dict[str, str]
-
-
-@dataclass
-class _Schema:
-    id: int
-    name: str
-    encoding: str
-    data: bytes
-
-
+# ---------------------------------------------------------------------- catalog records
 @dataclass
 class _ChunkRef:
     offset: int  # first byte of the record (opcode); for loose groups the first message
@@ -207,23 +145,6 @@ class _ChunkRef:
 
 
 @dataclass
-class _AttRef:
-    offset: int
-    length: int
-    name: str
-    media_type: str
-    size: int
-
-
-@dataclass
-class _Stats:
-    message_count: int
-    start: int
-    end: int
-    counts: dict[int, int]
-
-
-@dataclass
 class _Catalog:
     path: str
     size: int
@@ -231,17 +152,13 @@ class _Catalog:
     problem: str | None = None
     profile: str = ""
     library: str = ""
-    schemas: dict[int, _Schema] = field(default_factory=dict)
-    channels: dict[int, _Chan] = field(default_factory=dict)
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
     chunks: list[_ChunkRef] = field(default_factory=list)
-    attachments: list[_AttRef] = field(default_factory=list)
-    metadata_refs: list[tuple[int, int, str]] = field(default_factory=list)  # offset, length, name
-    metadata: list[tuple[str, dict[str, str]]] | None = None  # filled by a scan
-    stats: _Stats | None = None
-
-
-def _op_name(opcode: int) -> str:
-    return _OP_NAMES.get(opcode, f"opcode 0x{opcode:02X}")
+    attachments: list[AttachmentIndex] = field(default_factory=list)
+    metadata_refs: list[MetadataIndex] = field(default_factory=list)
+    metadata: list[Metadata] | None = None  # filled by a scan
+    stats: Statistics | None = None
 
 
 def _read_at(f: IO[bytes], offset: int, n: int) -> bytes:
@@ -278,7 +195,7 @@ def _catalog(path: PathLike, f: IO[bytes], size: int) -> _Catalog:
 
 def _build_catalog(path: PathLike, f: IO[bytes], size: int) -> _Catalog:
     cat = _Catalog(path=str(path), size=size)
-    with contextlib.suppress(_Short, struct.error, OSError):
+    with contextlib.suppress(Short, struct.error, OSError):
         _read_header(cat, f)
     reason = _load_summary(cat, f)
     if reason is None:
@@ -296,163 +213,140 @@ def _build_catalog(path: PathLike, f: IO[bytes], size: int) -> _Catalog:
 
 
 def _read_header(cat: _Catalog, f: IO[bytes]) -> None:
-    head = _read_at(f, 8, 9)
-    if len(head) < 9:
-        raise _Short
-    opcode, length = _REC.unpack(head)
+    head = _read_at(f, len(MAGIC), PREFIX_SIZE)
+    if len(head) < PREFIX_SIZE:
+        raise Short
+    opcode, length = PREFIX.unpack(head)
     if opcode != OP_HEADER or length > 1 << 20:
-        raise _Short
-    cur = _Cur(f.read(length))
-    cat.profile = cur.string()
-    cat.library = cur.string()
+        raise Short
+    header = read_header(Cursor(f.read(length)))
+    cat.profile = header.profile
+    cat.library = header.library
 
 
 def _load_summary(cat: _Catalog, f: IO[bytes]) -> str | None:
     """Read summary + footer; None when OK, else why not (the file is then scanned)."""
     size = cat.size
-    if size < 8 + _FOOTER_LEN + 8:
+    magic = len(MAGIC)
+    if size < magic + FOOTER_SIZE + magic:
         return "too short for a footer"
-    tail = _read_at(f, size - _FOOTER_LEN - 8, _FOOTER_LEN + 8)
-    if tail[-8:] != MAGIC:
+    tail = _read_at(f, size - FOOTER_SIZE - magic, FOOTER_SIZE + magic)
+    footer = read_footer(tail)
+    if tail[-magic:] != MAGIC or footer is None:
         return "no footer at the end of the file"
-    opcode, length = _REC.unpack_from(tail)
-    if opcode != OP_FOOTER or length != 20:
-        return "no footer at the end of the file"
-    summary_start, _offset_start, crc = struct.unpack_from("<QQI", tail, 9)
+    summary_start, crc = footer.summary_start, footer.summary_crc
     if summary_start == 0:
         return "no summary section (the writer wrote none)"
-    summary_end = size - _FOOTER_LEN - 8
-    if not 8 <= summary_start <= summary_end:
+    summary_end = size - FOOTER_SIZE - magic
+    if not magic <= summary_start <= summary_end:
         return f"footer summary_start {summary_start} is outside the file ({size} bytes)"
     data = _read_at(f, summary_start, summary_end - summary_start)
     if crc != 0:
-        computed = zlib.crc32(tail[: 9 + 16], zlib.crc32(data))
+        computed = summary_crc(data, tail)
         if computed != crc:
             return f"summary CRC mismatch (stored 0x{crc:08X}, computed 0x{computed:08X})"
     pos = 0
     try:
         while pos < len(data):
-            opcode, length = _REC.unpack_from(data, pos)
-            body_start = pos + 9
+            opcode, length = PREFIX.unpack_from(data, pos)
+            body_start = pos + PREFIX_SIZE
             pos = body_start + length
             if pos > len(data):
                 return (
-                    f"summary record at byte {summary_start + body_start - 9} overruns the summary"
+                    f"summary record at byte {summary_start + body_start - PREFIX_SIZE} "
+                    "overruns the summary"
                 )
-            cur = _Cur(data, body_start, pos)
+            cur = Cursor(data, body_start, pos)
             if opcode == OP_SCHEMA:
-                _add_schema(cat, cur)
+                _add_schema(cat, read_schema(cur))
             elif opcode == OP_CHANNEL:
-                _add_channel(cat, cur)
+                _add_channel(cat, read_channel(cur))
             elif opcode == OP_STATISTICS:
-                count = cur.u64()
-                cur.unpack(struct.Struct("<HIIII"))
-                start, end = cur.u64(), cur.u64()
-                n = cur.u32()
-                counts = {}
-                stop = cur.pos + n
-                while cur.pos < stop:
-                    cid = cur.u16()
-                    counts[cid] = cur.u64()
-                cat.stats = _Stats(count, start, end, counts)
+                cat.stats = read_statistics(cur)
             elif opcode == OP_CHUNK_INDEX:
-                start, end, offset, clen = cur.unpack(struct.Struct("<QQQQ"))
-                n = cur.u32()
-                stop = cur.pos + n
-                offsets: dict[int, int] = {}
-                while cur.pos < stop:
-                    cid = cur.u16()
-                    offsets[cid] = cur.u64()
-                cur.u64()  # message index length
-                compression = cur.string()
-                if offset < 8 or offset + clen > summary_start:
-                    return f"chunk index points outside the data section (offset {offset})"
-                cat.chunks.append(_ChunkRef(offset, clen, start, end, compression, offsets))
+                index = read_chunk_index(cur)
+                if index.offset < magic or index.offset + index.length > summary_start:
+                    return f"chunk index points outside the data section (offset {index.offset})"
+                cat.chunks.append(
+                    _ChunkRef(
+                        index.offset,
+                        index.length,
+                        index.start,
+                        index.end,
+                        index.compression,
+                        index.message_index_offsets,
+                    )
+                )
             elif opcode == OP_ATTACHMENT_INDEX:
-                offset, alen, _lt, _ct, asize = cur.unpack(struct.Struct("<QQQQQ"))
-                name, media_type = cur.string(), cur.string()
-                cat.attachments.append(_AttRef(offset, alen, name, media_type, asize))
+                cat.attachments.append(read_attachment_index(cur))
             elif opcode == OP_METADATA_INDEX:
-                offset, mlen = cur.u64(), cur.u64()
-                cat.metadata_refs.append((offset, mlen, cur.string()))
-    except (_Short, struct.error):
+                cat.metadata_refs.append(read_metadata_index(cur))
+    except (Short, struct.error):
         return f"summary record at byte {summary_start + pos} is malformed"
     if not cat.chunks and (cat.stats is None or cat.stats.message_count > 0):
         return "summary has no chunk index"  # unchunked or unindexed file: scan it
     return None
 
 
-def _add_schema(cat: _Catalog, cur: _Cur) -> None:
-    sid = cur.u16()
-    name = cur.string()
-    encoding = cur.string()
-    data = cur.take(cur.u32())
-    cat.schemas[sid] = _Schema(sid, name, encoding, data)
+def _add_schema(cat: _Catalog, schema: Schema) -> None:
+    cat.schemas[schema.id] = schema
 
 
-def _add_channel(cat: _Catalog, cur: _Cur) -> None:
-    cid, sid = cur.u16(), cur.u16()
-    topic = cur.string()
-    encoding = cur.string()
-    cat.channels[cid] = _Chan(cid, sid, topic, encoding, cur.string_map())
+def _add_channel(cat: _Catalog, channel: Channel) -> None:
+    cat.channels[channel.id] = channel
 
 
 def _scan(cat: _Catalog, f: IO[bytes], reason: str) -> None:
     """Walk the data section record by record, stopping at the first incomplete one."""
     size = cat.size
     cat.metadata = []
-    pos = 8
+    pos = len(MAGIC)
     ended = False
     damage: str | None = None
     loose: list[tuple[int, int, int]] = []  # offset, length, log_time
     while pos < size:
-        head = _read_at(f, pos, 9)
-        if len(head) < 9:
+        head = _read_at(f, pos, PREFIX_SIZE)
+        if len(head) < PREFIX_SIZE:
             damage = f"file ends inside a record header at byte {pos}"
             break
-        opcode, length = _REC.unpack(head)
-        end = pos + 9 + length
+        opcode, length = PREFIX.unpack(head)
+        end = pos + PREFIX_SIZE + length
         if end > size:
             damage = (
-                f"file ends inside a {_op_name(opcode)} record at byte {pos} "
-                f"({size - pos} of {9 + length} bytes)"
+                f"file ends inside a {op_name(opcode)} record at byte {pos} "
+                f"({size - pos} of {PREFIX_SIZE + length} bytes)"
             )
             break
         try:
             if opcode == OP_CHUNK:
-                cur = _Cur(f.read(min(length, 4096)))
-                start, stop, _usize, _crc = cur.unpack(struct.Struct("<QQQI"))
-                compression = cur.string()
-                records_len = cur.u64()
-                if cur.pos + records_len != length:
-                    raise _Short
-                cat.chunks.append(_ChunkRef(pos, 9 + length, start, stop, compression))
+                cur = Cursor(f.read(min(length, 4096)))
+                chunk = read_chunk_head(cur)
+                if cur.pos + chunk.records_length != length:
+                    raise Short
+                cat.chunks.append(
+                    _ChunkRef(pos, PREFIX_SIZE + length, chunk.start, chunk.end, chunk.compression)
+                )
             elif opcode == OP_MESSAGE:
-                _cid, _seq, log_time, _pt = _MSG_HEAD.unpack(f.read(22))
-                loose.append((pos, 9 + length, log_time))
+                _cid, _seq, log_time, _pt = MESSAGE_HEAD.unpack(f.read(MESSAGE_HEAD_SIZE))
+                loose.append((pos, PREFIX_SIZE + length, log_time))
             elif opcode == OP_ATTACHMENT:
-                cur = _Cur(f.read(min(length, 1 << 16)))
-                cur.u64()
-                cur.u64()
-                name, media_type = cur.string(), cur.string()
-                asize = cur.u64()
-                cat.attachments.append(_AttRef(pos, 9 + length, name, media_type, asize))
+                cur = Cursor(f.read(min(length, 1 << 16)))
+                cat.attachments.append(read_attachment_head(cur, pos, PREFIX_SIZE + length))
             elif opcode in (OP_SCHEMA, OP_CHANNEL, OP_METADATA, OP_HEADER):
-                cur = _Cur(f.read(length))
+                cur = Cursor(f.read(length))
                 if opcode == OP_SCHEMA:
-                    _add_schema(cat, cur)
+                    _add_schema(cat, read_schema(cur))
                 elif opcode == OP_CHANNEL:
-                    _add_channel(cat, cur)
+                    _add_channel(cat, read_channel(cur))
                 elif opcode == OP_METADATA:
-                    name = cur.string()
-                    cat.metadata.append((name, cur.string_map()))
+                    cat.metadata.append(read_metadata_record(cur))
             elif opcode in (OP_DATA_END, OP_FOOTER):
                 ended = True
                 break
             elif opcode == 0:
-                raise _Short  # not a record: garbage or misalignment
-        except (_Short, struct.error):
-            damage = f"malformed {_op_name(opcode)} record at byte {pos}"
+                raise Short  # not a record: garbage or misalignment
+        except (Short, struct.error):
+            damage = f"malformed {op_name(opcode)} record at byte {pos}"
             break
         pos = end
     for i in range(0, len(loose), _LOOSE_GROUP):
@@ -507,14 +401,15 @@ def _chunk_records(cat: _Catalog, f: IO[bytes], ref: _ChunkRef) -> bytes:
     if len(raw) != ref.length:
         raise LogError(f"{where}: file ends inside it")
     try:
-        opcode, length = _REC.unpack_from(raw)
-        if opcode != OP_CHUNK or 9 + length != ref.length:
-            raise LogError(f"{where}: expected a Chunk record, found {_op_name(opcode)}")
-        cur = _Cur(raw, 9)
-        _start, _end, usize, crc = cur.unpack(struct.Struct("<QQQI"))
-        ref.compression = cur.string()
-        data = cur.take(cur.u64())
-    except (_Short, struct.error):
+        opcode, length = PREFIX.unpack_from(raw)
+        if opcode != OP_CHUNK or PREFIX_SIZE + length != ref.length:
+            raise LogError(f"{where}: expected a Chunk record, found {op_name(opcode)}")
+        cur = Cursor(raw, PREFIX_SIZE)
+        head = read_chunk_head(cur)
+        usize, crc = head.uncompressed_size, head.uncompressed_crc
+        ref.compression = head.compression
+        data = cur.take(head.records_length)
+    except (Short, struct.error):
         raise LogError(f"{where}: malformed chunk header") from None
     try:
         records = _decompress(ref, data, usize, cat.path)
@@ -543,31 +438,31 @@ def _chunk_messages(
         for offset, length in ref.loose:
             raw = _read_at(f, offset, length)
             if len(raw) == length:
-                cid, _seq, log_time, _pt = _MSG_HEAD.unpack_from(raw, 9)
+                cid, _seq, log_time, _pt = MESSAGE_HEAD.unpack_from(raw, PREFIX_SIZE)
                 if wanted is None or cid in wanted or cid not in cat.channels:
-                    out.append((log_time, cid, raw[31:]))
+                    out.append((log_time, cid, raw[PREFIX_SIZE + MESSAGE_HEAD_SIZE :]))
         return out
     data = _chunk_records(cat, f, ref)
     pos = 0
     n = len(data)
-    unpack_rec = _REC.unpack_from
-    unpack_msg = _MSG_HEAD.unpack_from
+    unpack_rec = PREFIX.unpack_from
+    unpack_msg = MESSAGE_HEAD.unpack_from
     try:
         while pos < n:
             opcode, length = unpack_rec(data, pos)
-            body = pos + 9
+            body = pos + PREFIX_SIZE
             pos = body + length
             if pos > n:
-                raise _Short
+                raise Short
             if opcode == OP_MESSAGE:
                 cid, _seq, log_time, _pt = unpack_msg(data, body)
                 if wanted is None or cid in wanted or cid not in cat.channels:
-                    out.append((log_time, cid, data[body + 22 : pos]))
+                    out.append((log_time, cid, data[body + MESSAGE_HEAD_SIZE : pos]))
             elif opcode == OP_CHANNEL:
-                _add_channel(cat, _Cur(data, body, pos))
+                _add_channel(cat, read_channel(Cursor(data, body, pos)))
             elif opcode == OP_SCHEMA:
-                _add_schema(cat, _Cur(data, body, pos))
-    except (_Short, struct.error):
+                _add_schema(cat, read_schema(Cursor(data, body, pos)))
+    except (Short, struct.error):
         raise LogError(
             f"{cat.path}: chunk at byte {ref.offset}: malformed record inside it after "
             f"{len(out)} message(s)"
@@ -663,10 +558,10 @@ def _iter_messages(
             if ch is None:
                 _report(found, f"{cat.path}: message(s) on unknown channel id {cid}; skipped")
                 continue
-            if ch.encoding != "json":
+            if ch.message_encoding != "json":
                 _report(
                     found,
-                    f"{cat.path}: channel {ch.topic}: message encoding {ch.encoding!r} "
+                    f"{cat.path}: channel {ch.topic}: message encoding {ch.message_encoding!r} "
                     "is not supported (json only); skipped",
                 )
                 continue
@@ -708,23 +603,17 @@ def read_attachments(path: PathLike, *, problems: Problems = None) -> dict[str, 
             raw = _read_at(f, ref.offset, ref.length)
             where = f"{cat.path}: attachment {ref.name!r} at byte {ref.offset}"
             try:
-                opcode, length = _REC.unpack_from(raw)
-                if opcode != OP_ATTACHMENT or 9 + length != len(raw):
-                    raise _Short
-                cur = _Cur(raw, 9)
-                cur.u64()
-                cur.u64()
-                name, _media = cur.string(), cur.string()
-                data = cur.take(cur.u64())
-                body_end = cur.pos
-                crc = cur.u32()
-            except (_Short, struct.error):
+                opcode, length = PREFIX.unpack_from(raw)
+                if opcode != OP_ATTACHMENT or PREFIX_SIZE + length != len(raw):
+                    raise Short
+                attachment = read_attachment(Cursor(raw, PREFIX_SIZE))
+            except (Short, struct.error):
                 _report(found, f"{where}: malformed or cut; skipped")
                 continue
-            if crc != 0 and zlib.crc32(raw[9:body_end]) != crc:
+            if not attachment.crc_ok:
                 _report(found, f"{where}: CRC mismatch; skipped")
                 continue
-            out[name] = data
+            out[attachment.name] = attachment.data
     finally:
         f.close()
     _finish(found, problems, f"read {len(out)} attachment(s)")
@@ -734,20 +623,21 @@ def read_attachments(path: PathLike, *, problems: Problems = None) -> dict[str, 
 def _metadata(cat: _Catalog, f: IO[bytes], found: list[str]) -> dict[str, dict[str, str]]:
     out: dict[str, dict[str, str]] = {}
     if cat.metadata is not None:
-        for name, values in cat.metadata:
-            out.setdefault(name, {}).update(values)
+        for record in cat.metadata:
+            out.setdefault(record.name, {}).update(record.data)
         return out
-    for offset, length, name in cat.metadata_refs:
-        raw = _read_at(f, offset, length)
+    for ref in cat.metadata_refs:
+        raw = _read_at(f, ref.offset, ref.length)
         try:
-            opcode, rlen = _REC.unpack_from(raw)
-            if opcode != OP_METADATA or 9 + rlen != len(raw):
-                raise _Short
-            cur = _Cur(raw, 9)
-            rname = cur.string()
-            out.setdefault(rname, {}).update(cur.string_map())
-        except (_Short, struct.error):
-            _report(found, f"{cat.path}: metadata {name!r} at byte {offset}: malformed; skipped")
+            opcode, rlen = PREFIX.unpack_from(raw)
+            if opcode != OP_METADATA or PREFIX_SIZE + rlen != len(raw):
+                raise Short
+            record = read_metadata_record(Cursor(raw, PREFIX_SIZE))
+            out.setdefault(record.name, {}).update(record.data)
+        except (Short, struct.error):
+            _report(
+                found, f"{cat.path}: metadata {ref.name!r} at byte {ref.offset}: malformed; skipped"
+            )
     return out
 
 
@@ -764,10 +654,10 @@ def read_metadata(path: PathLike, *, problems: Problems = None) -> dict[str, dic
 
 
 def _index_times(f: IO[bytes], offset: int, cid: int) -> array[int] | None:
-    head = _read_at(f, offset, 15)
-    if len(head) < 15:
+    head = _read_at(f, offset, MESSAGE_INDEX_PREFIX.size)
+    if len(head) < MESSAGE_INDEX_PREFIX.size:
         return None
-    opcode, _length, rcid, n = struct.unpack("<BQHI", head)
+    opcode, _length, rcid, n = MESSAGE_INDEX_PREFIX.unpack(head)
     if opcode != OP_MESSAGE_INDEX or rcid != cid or n % 16:
         return None
     raw = f.read(n)
@@ -823,7 +713,7 @@ def read_info(path: PathLike) -> LogInfo:
         counts: dict[int, int] = {}
         ranges: dict[int, tuple[int, int]] | None = None
         if cat.complete and cat.stats is not None and all(c.index_offsets for c in cat.chunks):
-            counts = dict(cat.stats.counts)
+            counts = dict(cat.stats.channel_message_counts)
             ranges = _times_from_indexes(cat, f)
         if ranges is None:  # count by reading every chunk
             counts = {}
@@ -855,7 +745,7 @@ def read_info(path: PathLike) -> LogInfo:
             ChannelInfo(
                 topic=ch.topic,
                 schema=schema.name if schema is not None else "",
-                encoding=ch.encoding,
+                encoding=ch.message_encoding,
                 count=counts.get(cid, 0),
                 first_ns=r[0] if r else None,
                 last_ns=r[1] if r else None,
@@ -873,7 +763,7 @@ def read_info(path: PathLike) -> LogInfo:
         start_ns=min(firsts) if firsts else None,
         end_ns=max(lasts) if lasts else None,
         message_count=sum(c.count for c in channels),
-        attachments=[(a.name, a.media_type, a.size) for a in cat.attachments],
+        attachments=[(a.name, a.media_type, a.data_size) for a in cat.attachments],
         metadata=metadata,
         complete=cat.complete,
         problem=problem,

@@ -58,6 +58,35 @@ from types import TracebackType
 from typing import Any, Final
 
 from rig.errors import LogError
+from rig.log.records import (
+    MAGIC,
+    MESSAGE_HEAD_SIZE,
+    MESSAGE_PREFIX,
+    OP_ATTACHMENT_INDEX,
+    OP_CHANNEL,
+    OP_CHUNK_INDEX,
+    OP_MESSAGE,
+    OP_METADATA_INDEX,
+    OP_SCHEMA,
+    OP_STATISTICS,
+    AttachmentIndex,
+    ChunkIndex,
+    Statistics,
+    pack_attachment,
+    pack_attachment_index,
+    pack_channel,
+    pack_chunk_head,
+    pack_chunk_index,
+    pack_data_end,
+    pack_footer,
+    pack_header,
+    pack_message_index_head,
+    pack_metadata,
+    pack_metadata_index,
+    pack_schema,
+    pack_statistics,
+    pack_summary_offset,
+)
 from rig.log.schemas import (
     EVENT_SCHEMA,
     FRAME_SCHEMA,
@@ -80,25 +109,6 @@ from rig.log.schemas import (
     stats_schema,
 )
 
-MAGIC: Final = b"\x89MCAP0\r\n"
-
-# MCAP opcodes (spec v0)
-OP_HEADER: Final = 0x01
-OP_FOOTER: Final = 0x02
-OP_SCHEMA: Final = 0x03
-OP_CHANNEL: Final = 0x04
-OP_MESSAGE: Final = 0x05
-OP_CHUNK: Final = 0x06
-OP_MESSAGE_INDEX: Final = 0x07
-OP_CHUNK_INDEX: Final = 0x08
-OP_ATTACHMENT: Final = 0x09
-OP_ATTACHMENT_INDEX: Final = 0x0A
-OP_STATISTICS: Final = 0x0B
-OP_METADATA: Final = 0x0C
-OP_METADATA_INDEX: Final = 0x0D
-OP_SUMMARY_OFFSET: Final = 0x0E
-OP_DATA_END: Final = 0x0F
-
 COMPRESSIONS: Final = ("zstd", "lz4", "none")
 ZSTD_LEVEL: Final = 1  # level 1 vs 3: ~same ratio on CAN JSON, markedly faster chunk close
 MIN_CHUNK_SIZE: Final = 1024
@@ -106,12 +116,9 @@ MAX_CHUNK_SIZE: Final = 64 * 1024 * 1024
 MAX_TIME_NS: Final = 2**64 - 1
 FD_LENGTHS: Final = frozenset((0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64))
 
-_REC = struct.Struct("<BQ")  # opcode, record length
-# opcode, record length, channel id, sequence, log_time, publish_time
-_MSG = struct.Struct("<BQHIQQ")
-_MSG_FIXED: Final = 22  # bytes of a Message record body before its data
-_U32 = struct.Struct("<I")
-_U64 = struct.Struct("<Q")
+# the shared Message record layout, bound here for the hot path (frame, _put)
+_MSG = MESSAGE_PREFIX
+_MSG_FIXED: Final = MESSAGE_HEAD_SIZE  # bytes of a Message record body before its data
 _B2A = binascii.b2a_base64
 _BIG_ENDIAN: Final = sys.byteorder == "big"
 
@@ -127,22 +134,6 @@ _FRAME_JSON = b'{"bus":%b,"id":%d,%b,"dlc":%d,"data":"%b","message":%b}'
 
 _STRICT_JSON = json.JSONEncoder(allow_nan=False, separators=(",", ":"), check_circular=False)
 _FLOAT_REPR = float.__repr__
-
-
-def _s(value: str) -> bytes:
-    """MCAP string: uint32 byte length + UTF-8."""
-    raw = value.encode()
-    return _U32.pack(len(raw)) + raw
-
-
-def _map(mapping: Mapping[str, str]) -> bytes:
-    """MCAP Map<string, string>: uint32 byte length + key/value strings."""
-    body = b"".join(_s(k) + _s(v) for k, v in mapping.items())
-    return _U32.pack(len(body)) + body
-
-
-def _record(opcode: int, body: bytes) -> bytes:
-    return _REC.pack(opcode, len(body)) + body
 
 
 def _json_value(value: Any) -> str:
@@ -338,7 +329,7 @@ class RunLogWriter:
             from rig import __version__
 
             library = f"hil-rig {__version__} rig.log"
-            self._write(MAGIC, _record(OP_HEADER, _s(profile) + _s(library)))
+            self._write(MAGIC, pack_header(profile, library))
             frame_schema = self._add_schema(SCHEMA_FRAME, FRAME_SCHEMA)
             self._rx = self._add_channel(TOPIC_RX, frame_schema, {"direction": "rx"})
             self._tx = self._add_channel(TOPIC_TX, frame_schema, {"direction": "tx"})
@@ -382,14 +373,7 @@ class RunLogWriter:
     def _add_schema(self, name: str, schema: Mapping[str, Any]) -> int:
         schema_id = len(self._schemas) + 1
         data = schema_bytes(schema)
-        rec = _record(
-            OP_SCHEMA,
-            struct.pack("<H", schema_id)
-            + _s(name)
-            + _s(SCHEMA_ENCODING)
-            + _U32.pack(len(data))
-            + data,
-        )
+        rec = pack_schema(schema_id, name, SCHEMA_ENCODING, data)
         self._write(rec)
         self._schemas.append((schema_id, rec))
         return schema_id
@@ -400,13 +384,7 @@ class RunLogWriter:
         channel_id = len(self._channels) + 1
         if channel_id > 0xFFFF:
             raise LogError(f"{self._name}: too many channels (limit 65535) for topic {topic!r}")
-        rec = _record(
-            OP_CHANNEL,
-            struct.pack("<HH", channel_id, schema_id)
-            + _s(topic)
-            + _s(MESSAGE_ENCODING)
-            + _map(metadata or {}),
-        )
+        rec = pack_channel(channel_id, schema_id, topic, MESSAGE_ENCODING, metadata or {})
         self._write(rec)
         channel = _Channel(channel_id, topic)
         # the current chunk gets the new channel's index arrays before it is listed
@@ -493,12 +471,9 @@ class RunLogWriter:
             all_times.extend(times)
         view = self._np.frombuffer(all_times, dtype=self._np.uint64)
         start, end = int(view.min()), int(view.max())
-        body_head = (
-            struct.pack("<QQQI", start, end, len(buf), crc)
-            + _s(self._compress_name)
-            + _U64.pack(len(compressed))
+        chunk_head = pack_chunk_head(
+            start, end, len(buf), crc, self._compress_name, len(compressed)
         )
-        chunk_head = _REC.pack(OP_CHUNK, len(body_head) + len(compressed)) + body_head
         chunk_offset = self._pos
         pos = chunk_offset + len(chunk_head) + len(compressed)
         totals = dict(self._done[-1].totals) if self._done else {}
@@ -511,7 +486,7 @@ class RunLogWriter:
             pairs[1::2] = offs
             if _BIG_ENDIAN:
                 pairs.byteswap()
-            rec = _REC.pack(OP_MESSAGE_INDEX, 6 + 16 * n) + struct.pack("<HI", cid, 16 * n)
+            rec = pack_message_index_head(cid, 16 * n)
             index_offsets[cid] = pos
             index_records.append(rec)
             index_records.append(pairs.tobytes())
@@ -746,7 +721,7 @@ class RunLogWriter:
                 raise LogError(
                     f"{self._name}: metadata {name!r} must map str to str, got {key!r}: {value!r}"
                 )
-        rec = _record(OP_METADATA, _s(name) + _map(data))
+        rec = pack_metadata(name, data)
         offset = self._pos
         try:
             self._write(rec)
@@ -754,9 +729,7 @@ class RunLogWriter:
             raise LogError(
                 f"{self._name}: cannot write metadata {name!r}: {exc.strerror or exc}"
             ) from None
-        self._metadata_index.append(
-            _record(OP_METADATA_INDEX, struct.pack("<QQ", offset, len(rec)) + _s(name))
-        )
+        self._metadata_index.append(pack_metadata_index(offset, len(rec), name))
 
     def add_attachment(
         self, name: str, data: bytes, *, media_type: str = "text/plain", log_time_ns: int = 0
@@ -773,27 +746,19 @@ class RunLogWriter:
             raise LogError(f"{self._name}: {what} data must be bytes, got {type(data).__name__}")
         raw = bytes(data)
         try:
-            body = (
-                struct.pack("<QQ", log_time_ns, log_time_ns)
-                + _s(name)
-                + _s(media_type)
-                + _U64.pack(len(raw))
-                + raw
-            )
+            rec = pack_attachment(log_time_ns, log_time_ns, name, media_type, raw)
         except struct.error:
             raise self._time_error(what, log_time_ns) from None
-        rec = _record(OP_ATTACHMENT, body + _U32.pack(zlib.crc32(body)))
         offset = self._pos
         try:
             self._write(rec)
         except OSError as exc:
             raise LogError(f"{self._name}: cannot write {what}: {exc.strerror or exc}") from None
         self._attachment_index.append(
-            _record(
-                OP_ATTACHMENT_INDEX,
-                struct.pack("<QQQQQ", offset, len(rec), log_time_ns, log_time_ns, len(raw))
-                + _s(name)
-                + _s(media_type),
+            pack_attachment_index(
+                AttachmentIndex(
+                    offset, len(rec), log_time_ns, log_time_ns, len(raw), name, media_type
+                )
             )
         )
 
@@ -828,49 +793,40 @@ class RunLogWriter:
             raise LogError(f"{self._name}: cannot finish log file: {exc.strerror or exc}") from None
 
     def _write_summary(self) -> None:
-        self._write(_record(OP_DATA_END, _U32.pack(0)))
+        self._write(pack_data_end())
         summary_start = self._pos
         groups: list[tuple[int, list[bytes]]] = []
         groups.append((OP_SCHEMA, [rec for _, rec in self._schemas]))
         groups.append((OP_CHANNEL, list(self._channel_records)))
         totals = self._done[-1].totals if self._done else {}
-        message_count = sum(totals.values())
-        start = min((c.start for c in self._done), default=0)
-        end = max((c.end for c in self._done), default=0)
-        counts = b"".join(struct.pack("<HQ", cid, n) for cid, n in sorted(totals.items()))
-        statistics = _record(
-            OP_STATISTICS,
-            struct.pack(
-                "<QHIIIIQQ",
-                message_count,
-                len(self._schemas),
-                len(self._channels),
-                len(self._attachment_index),
-                len(self._metadata_index),
-                len(self._done),
-                start,
-                end,
-            )
-            + _U32.pack(len(counts))
-            + counts,
+        statistics = Statistics(
+            message_count=sum(totals.values()),
+            schema_count=len(self._schemas),
+            channel_count=len(self._channels),
+            attachment_count=len(self._attachment_index),
+            metadata_count=len(self._metadata_index),
+            chunk_count=len(self._done),
+            message_start_time=min((c.start for c in self._done), default=0),
+            message_end_time=max((c.end for c in self._done), default=0),
+            channel_message_counts=dict(totals),
         )
-        groups.append((OP_STATISTICS, [statistics]))
-        chunk_indexes = []
-        for c in self._done:
-            offsets = b"".join(
-                struct.pack("<HQ", cid, o) for cid, o in c.message_index_offsets.items()
-            )
-            chunk_indexes.append(
-                _record(
-                    OP_CHUNK_INDEX,
-                    struct.pack("<QQQQ", c.start, c.end, c.offset, c.length)
-                    + _U32.pack(len(offsets))
-                    + offsets
-                    + _U64.pack(c.message_index_length)
-                    + _s(self._compress_name)
-                    + struct.pack("<QQ", c.compressed_size, c.uncompressed_size),
+        groups.append((OP_STATISTICS, [pack_statistics(statistics)]))
+        chunk_indexes = [
+            pack_chunk_index(
+                ChunkIndex(
+                    start=c.start,
+                    end=c.end,
+                    offset=c.offset,
+                    length=c.length,
+                    message_index_offsets=c.message_index_offsets,
+                    message_index_length=c.message_index_length,
+                    compression=self._compress_name,
+                    compressed_size=c.compressed_size,
+                    uncompressed_size=c.uncompressed_size,
                 )
             )
+            for c in self._done
+        ]
         groups.append((OP_CHUNK_INDEX, chunk_indexes))
         groups.append((OP_ATTACHMENT_INDEX, list(self._attachment_index)))
         groups.append((OP_METADATA_INDEX, list(self._metadata_index)))
@@ -881,17 +837,13 @@ class RunLogWriter:
             if not records:
                 continue
             length = sum(len(r) for r in records)
-            offsets_part.append(
-                _record(OP_SUMMARY_OFFSET, struct.pack("<BQQ", opcode, pos, length))
-            )
+            offsets_part.append(pack_summary_offset(opcode, pos, length))
             parts.extend(records)
             pos += length
         summary_offset_start = pos
         parts.extend(offsets_part)
         summary = b"".join(parts)
-        footer_head = struct.pack("<BQQQ", OP_FOOTER, 20, summary_start, summary_offset_start)
-        crc = zlib.crc32(footer_head, zlib.crc32(summary))
-        self._write(summary, footer_head, _U32.pack(crc), MAGIC)
+        self._write(summary, pack_footer(summary_start, summary_offset_start, summary), MAGIC)
 
 
 def _hex(value: object) -> str:
