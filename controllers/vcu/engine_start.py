@@ -74,6 +74,7 @@ from itertools import pairwise
 from pathlib import Path
 from typing import ClassVar
 
+from controllers.blocks import PI, AlphaBetaTracker, SlewLimiter, clamp, interp, slew
 from rig.errors import ConfigError
 from rig.model import Model, Port
 
@@ -111,73 +112,6 @@ ELAPSED_DBC = 60.0
 MESSAGES = ("driver", "isg", "engine", "clutch")
 
 
-def clamp(x: float, lo: float, hi: float) -> float:
-    return lo if x < lo else hi if x > hi else x
-
-
-def slew(prev: float, target: float, rate: float, dt: float) -> float:
-    """``target`` approached from ``prev`` at most ``rate * dt`` per step."""
-    step = rate * dt
-    return prev + clamp(target - prev, -step, step)
-
-
-class Tracker:
-    """Alpha-beta tracker of a sampled signal: value and rate, updated on each new sample.
-
-    ``update(z, t)``: predict with the rate over the time since the last sample, correct with the
-    residual (gains ``alpha`` on the value, ``beta / dt`` on the rate). ``value(t)`` extrapolates
-    to the present, so a VCU step between two frames sees a current estimate.
-    """
-
-    __slots__ = ("alpha", "beta", "rate", "started", "t", "x")
-
-    def __init__(self, alpha: float, beta: float) -> None:
-        self.alpha = alpha
-        self.beta = beta
-        self.reset()
-
-    def reset(self) -> None:
-        self.x = 0.0
-        self.rate = 0.0
-        self.t = 0.0
-        self.started = False
-
-    def update(self, z: float, t: float) -> None:
-        if not self.started:
-            self.x, self.rate, self.t, self.started = z, 0.0, t, True
-            return
-        dt = t - self.t
-        if dt <= 0.0:
-            return
-        pred = self.x + self.rate * dt
-        r = z - pred
-        self.x = pred + self.alpha * r
-        self.rate += self.beta / dt * r
-        self.t = t
-
-    def value(self, t: float) -> float:
-        return self.x + self.rate * (t - self.t) if self.started else self.x
-
-
-class PI:
-    """PI with a feed-forward and clamping anti-windup (integrates only while not pushing a limit)."""
-
-    __slots__ = ("hi", "integral", "ki", "kp", "lo")
-
-    def __init__(self, kp: float, ti: float, lo: float, hi: float) -> None:
-        self.kp = kp
-        self.ki = kp / ti if ti > 0.0 else 0.0
-        self.lo = lo
-        self.hi = hi
-        self.integral = 0.0
-
-    def step(self, error: float, ff: float, dt: float) -> float:
-        u = ff + self.kp * error + self.integral
-        if (u < self.hi or error < 0.0) and (u > self.lo or error > 0.0):
-            self.integral += self.ki * error * dt
-        return clamp(ff + self.kp * error + self.integral, self.lo, self.hi)
-
-
 class TorqueMap:
     """The VCU's steady-state engine torque map T(n, throttle) and its inverse in throttle."""
 
@@ -208,16 +142,8 @@ class TorqueMap:
         return [a + w * (b - a) for a, b in zip(self.table[i - 1], self.table[i], strict=True)]
 
     def throttle_for(self, n: float, torque: float) -> float:
-        row, th = self._row(n), self.throttles
-        if torque <= row[0]:
-            return th[0]
-        if torque >= row[-1]:
-            return th[-1]
-        j = bisect.bisect_right(row, torque)
-        t0, t1 = row[j - 1], row[j]
-        if t1 <= t0:
-            return th[j - 1]
-        return th[j - 1] + (th[j] - th[j - 1]) * (torque - t0) / (t1 - t0)
+        """Throttle [deg] for ``torque`` [Nm] at speed ``n`` [r/min]: the row at n, inverted (held at its ends)."""
+        return interp(torque, self._row(n), self.throttles)  # the row does not decrease (checked above)
 
 
 class EngineStartVCU(Model):
@@ -348,13 +274,19 @@ class EngineStartVCU(Model):
     # ------------------------------------------------------------------ state
     def reset(self) -> None:
         self._load()
-        self.isg_speed = Tracker(self.speed_alpha, self.speed_beta)
-        self.engine_speed = Tracker(self.speed_alpha, self.speed_beta)
-        self.engine_torque = Tracker(self.torque_alpha, self.torque_beta)
-        self.clutch_torque = Tracker(self.torque_alpha, self.torque_beta)
-        self.piston = Tracker(self.piston_alpha, self.piston_beta)
-        self.pressure_pi = PI(self.p_kp, self.p_ti, -self.p_i_max, self.p_i_max)
-        self.throttle_pi = PI(self.th_kp, self.th_ti, 0.0, THROTTLE_DBC)
+        self.isg_speed = AlphaBetaTracker(self.speed_alpha, self.speed_beta)
+        self.engine_speed = AlphaBetaTracker(self.speed_alpha, self.speed_beta)
+        self.engine_torque = AlphaBetaTracker(self.torque_alpha, self.torque_beta)
+        self.clutch_torque = AlphaBetaTracker(self.torque_alpha, self.torque_beta)
+        self.piston = AlphaBetaTracker(self.piston_alpha, self.piston_beta)
+        # backward Euler; the pressure PI's output is a correction to the pressure reference, limited
+        # to +-p_i_max; the throttle PI integrates only within th_band of the torque target
+        self.pressure_pi = PI(self.p_kp, self.p_kp / self.p_ti, -self.p_i_max, self.p_i_max)
+        self.throttle_pi = PI(self.th_kp, self.th_kp / self.th_ti, 0.0, THROTTLE_DBC, band=self.th_band)
+        # the commands' rate limits
+        self.duty = SlewLimiter(self.duty_rate)
+        self.throttle = SlewLimiter(self.th_rate)
+        self.isg_torque = SlewLimiter(self.isg_rate)
         self._pressures: deque[float] = deque(maxlen=self.p_filter_n)
         self._counters = {m: math.nan for m in ("isg", "engine", "clutch")}
         self._invalid_since = dict.fromkeys(MESSAGES, math.inf)
@@ -384,8 +316,6 @@ class EngineStartVCU(Model):
         self.w_m = self.a_m = self.w_e = self.a_e = 0.0
         self.te = self.te_rate = 0.0
         self.isg_target = 0.0
-        self.duty = 0.0
-        self.throttle = 0.0
         self.outputs.update({k: port.default for k, port in self.OUTPUTS.items()})
 
     # ------------------------------------------------------------------ step
@@ -522,8 +452,8 @@ class EngineStartVCU(Model):
                 self.lock_count = 0
                 self.locked = False
                 self.handover_since = math.nan
-                self.pressure_pi.integral = 0.0
-                self.throttle_pi.integral = 0.0
+                self.pressure_pi.reset()
+                self.throttle_pi.reset()
             else:
                 return
         reason = self._fault(t)
@@ -535,7 +465,7 @@ class EngineStartVCU(Model):
                 self.fill_stage = FILL_CONTACT
                 self.tc_ref = self.tc_hat
                 self.p_ref = self.p_meas
-                self.pressure_pi.integral = 0.0
+                self.pressure_pi.reset()
             if u["engine_speed_rpm"] >= self.turning_rpm:
                 self.phase = PHASE_CRANK
         if self.phase == PHASE_CRANK and u["engine_speed_rpm"] >= self.ignition_rpm:
@@ -626,8 +556,7 @@ class EngineStartVCU(Model):
             error = self.p_ref - self.p_meas
             p_cmd = self.p_ref + self.pressure_pi.step(error, 0.0, dt)
             duty = self._duty_for_pressure(p_cmd) if self.p_ref < self.p_supply else DUTY_DBC
-        self.duty = clamp(slew(self.duty, duty, self.duty_rate, dt), 0.0, DUTY_DBC)
-        y["hsv_duty_pct"] = self.duty
+        y["hsv_duty_pct"] = self.duty.step(duty, dt, 0.0, DUTY_DBC)
         y["hsv_enable"] = enable
         y["reversing_valve"] = rev
 
@@ -644,16 +573,14 @@ class EngineStartVCU(Model):
             else:
                 self.te_target = self.sync_engine_torque
             ff = self.map.throttle_for(n_e, self.te_target)
-            error = self.te_target - self.te
-            if round(u["engine_state"]) == ENGINE_RUNNING and abs(error) <= self.th_band:
-                throttle = self.throttle_pi.step(error, ff, dt)
-            else:  # conditional integration: no wind-up while the engine catches up with a moving target
-                throttle = clamp(ff + self.th_kp * error + self.throttle_pi.integral, 0.0, THROTTLE_DBC)
+            # conditional integration (running engine, within the band): no wind-up while the
+            # engine catches up with a moving target
+            running = round(u["engine_state"]) == ENGINE_RUNNING
+            throttle = self.throttle_pi.step(self.te_target - self.te, ff, dt, integrate=running)
         else:
             throttle = 0.0
-            self.throttle_pi.integral = 0.0
-        self.throttle = clamp(slew(self.throttle, throttle, self.th_rate, dt), 0.0, THROTTLE_DBC)
-        y["throttle_deg"] = self.throttle
+            self.throttle_pi.reset()
+        y["throttle_deg"] = self.throttle.step(throttle, dt, 0.0, THROTTLE_DBC)
         y["ignition"] = y["fuel"] = 1.0 if fire else 0.0
 
     # ------------------------------------------------------------------ ISG
@@ -662,7 +589,7 @@ class EngineStartVCU(Model):
         if self.phase == PHASE_INACTIVE and not self.releasing:
             y["isg_mode"] = ISG_OFF
             self.isg_target = 0.0
-            y["isg_torque_nm"] = slew(y["isg_torque_nm"], 0.0, self.isg_rate, dt)
+            y["isg_torque_nm"] = self.isg_torque.step(0.0, dt)
             return
         a_m = self.a_m if u["isg_valid"] >= 0.5 else 0.0
         te_lead = self.te + self.torque_lead * self.te_rate
@@ -681,7 +608,7 @@ class EngineStartVCU(Model):
         limit = min(avail, ISG_TORQUE_DBC)
         self.isg_target = clamp(target, -limit, limit)
         y["isg_mode"] = ISG_TORQUE_CONTROL
-        y["isg_torque_nm"] = clamp(slew(y["isg_torque_nm"], self.isg_target, self.isg_rate, dt), -limit, limit)
+        y["isg_torque_nm"] = self.isg_torque.step(self.isg_target, dt, -limit, limit)
 
     def _lock_imminent(self) -> bool:
         """Phase 5: the slip will reach zero within ``lock_anticipation_s`` at its present closing rate."""
