@@ -19,16 +19,16 @@ import can
 import pytest
 from mcap.reader import make_reader
 
+from rig.cli import main
 from rig.errors import LogError
 from rig.log import (
     RunLogWriter,
     export_asc,
     export_candump,
     export_csv,
+    export_log,
     format_info,
     iter_messages,
-    main_export,
-    main_info,
     read_attachments,
     read_info,
     read_metadata,
@@ -289,23 +289,31 @@ def test_attachments_and_metadata(sample: Path) -> None:
     assert read_metadata(sample) == {"run": {"run_id": "r-42", "operator": "ci"}}
 
 
-def test_format_info_and_main_info(sample: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_format_info_and_log_info_command(sample: Path, capsys: pytest.CaptureFixture[str]) -> None:
     text = format_info(read_info(sample))
     assert "/signals/EngineData" in text and "300" in text
     assert "1700000000.123456789 s" in text  # seconds ...
     assert f"{T0} ns" in text  # ... and nanoseconds
     assert "vehicle.dbc" in text and "run_id = r-42" in text
-    assert main_info(str(sample)) == 0
-    assert "/can/rx" in capsys.readouterr().out
+    assert main(["log", "info", str(sample)]) == 0
+    assert capsys.readouterr().out == text + "\n"
 
 
-def test_main_info_not_mcap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_log_info_command_damaged_and_not_mcap(
+    sample: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(sample.read_bytes()[:-30])
+    assert main(["log", "info", str(cut)]) == 1
+    captured = capsys.readouterr()
+    assert "INCOMPLETE" in captured.out
+    assert captured.err.startswith("rig log info: warning: ") and captured.err.count("\n") == 1
     bad = tmp_path / "notes.mcap"
     bad.write_text("hello\n")
-    assert main_info(str(bad)) == 2
+    assert main(["log", "info", str(bad)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "notes.mcap" in err and "not an MCAP file" in err
-    assert main_info(str(tmp_path / "missing.mcap")) == 2
+    assert main(["log", "info", str(tmp_path / "missing.mcap")]) == 2
     assert "missing.mcap" in capsys.readouterr().err
 
 
@@ -599,20 +607,34 @@ def test_export_csv_wide(sample: Path, tmp_path: Path) -> None:
     assert header[:3] == ["log_time_ns", "time_s", "message"] and "Brake_Pressure" in header
 
 
-def test_main_export(sample: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_log_export_command(sample: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / "x.log"
-    assert main_export(str(sample), "candump", str(out), None) == 0
-    assert f"wrote 306 frames (candump) to {out}" in capsys.readouterr().out
-    assert main_export(str(sample), "candump", str(out), ["EngineData"]) == 0
+    assert main(["log", "export", str(sample), "--format", "candump", "-o", str(out)]) == 0
+    assert capsys.readouterr().out == f"wrote 306 frames (candump) to {out}\n"
+    argv = ["log", "export", str(sample), "--format", "candump", "-o", str(out)]
+    assert main([*argv, "--message", "EngineData"]) == 0
     assert out.read_text() == "(1700000000.123456) can0 123#DEADBEEF\n"
-    assert main_export(str(sample), "pdf", None, None) == 2
-    assert "format must be one of" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exit_info:
+        main(["log", "export", str(sample), "--format", "pdf"])
+    assert exit_info.value.code == 2 and "invalid choice: 'pdf'" in capsys.readouterr().err
+    with pytest.raises(LogError, match="format must be one of csv, candump, asc, got 'pdf'"):
+        export_log(sample, tmp_path / "x.pdf", "pdf")
+    assert main(["log", "export", str(sample), "--format", "csv", "-o", str(sample)]) == 2
+    err = capsys.readouterr().err
+    assert err == f"rig log export: {sample}: output would overwrite the log\n"
+    assert sample.stat().st_size > 0  # untouched
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(sample.read_bytes()[: sample.stat().st_size // 2])
-    assert main_export(str(cut), "csv", str(tmp_path / "cut.csv"), None) == 1
+    assert main(["log", "export", str(cut), "-o", str(tmp_path / "cut.csv")]) == 1
     captured = capsys.readouterr()
     assert "wrote" in captured.out and "warning" in captured.err and "cut.mcap" in captured.err
+    # "-" writes to stdout and reports on stderr
+    assert main(["log", "export", str(sample), "--format", "candump", "-o", "-", "--message", "Bulk"]) == 0
+    captured = capsys.readouterr()
+    assert len(captured.out.splitlines()) == 300 and "#" in captured.out
+    assert captured.err == "wrote 300 frames (candump) to stdout\n"
     # the default output sits next to the log
-    assert main_export(str(sample), "asc", None, None) == 0
+    assert main(["log", "export", str(sample), "--format", "asc"]) == 0
     assert sample.with_suffix(".asc").exists()
+    assert capsys.readouterr().out == f"wrote 306 frames (asc) to {sample.with_suffix('.asc')}\n"
     sample.with_suffix(".asc").unlink()

@@ -1,8 +1,17 @@
-"""``rig log info FILE`` and ``rig log export FILE``: read a run's MCAP log."""
+"""``rig log info FILE`` and ``rig log export FILE``: read a run's MCAP log.
+
+Exit codes: 0 = done, 1 = done but the log is damaged (each problem one line on stderr,
+prefixed ``rig log info: warning:`` / ``rig log export: warning:``), 2 = error (one line).
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from pathlib import Path
+from typing import TextIO
+
+from rig.errors import LogError
 
 
 def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -13,18 +22,62 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
     le = lg.add_parser("export", help="export decoded signals (CSV) or frames (candump, ASC)")
     le.add_argument("file")
     le.add_argument("--format", choices=("csv", "candump", "asc"), default="csv")
-    le.add_argument("-o", "--output", help="output file (default: beside the log)")
-    le.add_argument("--message", action="append", help="only these messages (CSV)")
+    le.add_argument("-o", "--output", help="output file (default: beside the log); - = stdout; a directory = one wide CSV per message")
+    le.add_argument(
+        "--message",
+        action="append",
+        help="only this DBC message (repeatable): its signals (csv) or the frames logged with that message name (candump, asc)",
+    )
     le.set_defaults(func=_export)
 
 
 def _info(args: argparse.Namespace) -> int:
-    from rig.log.reader import main_info
-
-    return main_info(args.file)
+    return run_info(args.file)
 
 
 def _export(args: argparse.Namespace) -> int:
-    from rig.log.export import main_export
+    return run_export(args.file, args.format, args.output, args.message or None)
 
-    return main_export(args.file, args.format, args.output, args.message or None)
+
+def run_info(path: str) -> int:
+    """``rig log info FILE``: the log's summary on stdout; 0 fine, 1 damaged but read, 2 error."""
+    from rig.log.reader import format_info, read_info
+
+    try:
+        info = read_info(path)
+    except LogError as exc:
+        print(f"rig log info: {exc}", file=sys.stderr)
+        return 2
+    print(format_info(info))
+    if info.problem:
+        print(f"rig log info: warning: {info.problem}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def run_export(path: str, fmt: str, out: str | None, messages: list[str] | None) -> int:
+    """``rig log export FILE --format csv|candump|asc [-o OUT] [--message NAME ...]``.
+
+    ``OUT`` defaults to FILE with the format's suffix (.csv/.log/.asc); ``-`` is stdout
+    (the report line then goes to stderr); an existing directory gives wide per-message
+    CSVs. 0 = done, 1 = written but the log was damaged, 2 = error.
+    """
+    from rig.log.export import default_output, export_log
+
+    problems: list[str] = []
+    try:
+        target = out if out is not None else str(default_output(path, fmt))
+        dest: str | TextIO = sys.stdout if target == "-" else target
+        n = export_log(path, dest, fmt, messages=messages, problems=problems)
+    except LogError as exc:
+        print(f"rig log export: {exc}", file=sys.stderr)
+        return 2
+    if fmt == "csv":
+        what = "message rows" if target != "-" and Path(target).is_dir() else "signal rows"
+    else:
+        what = "frames"
+    where = "stdout" if target == "-" else target
+    print(f"wrote {n} {what} ({fmt}) to {where}", file=sys.stderr if target == "-" else sys.stdout)
+    for problem in problems:
+        print(f"rig log export: warning: {problem}", file=sys.stderr)
+    return 1 if problems else 0

@@ -29,22 +29,35 @@ ASC (``export_asc``)
     empty CAN FD frame reads back as remote frame (ASC convention).
 
 ``messages`` selects DBC messages by name: the signal channels for CSV, frames whose
-decoded message name matches for candump/ASC. Log times are taken as Unix-epoch ns.
+stored ``message`` field (the DBC message name the rig logged with the frame) matches for
+candump/ASC. Log times are taken as Unix-epoch ns.
+
+:func:`export_log` picks the format by name and refuses to overwrite the log it reads;
+:func:`default_output` is the file it writes when no output is given. Everything here
+reads the log through :mod:`rig.log.reader`'s public functions.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
-import sys
+import itertools
+import json
 from collections.abc import Iterable, Iterator
 from datetime import datetime
 from pathlib import Path
 from typing import IO, Any, TextIO
 
 from rig.errors import LogError
-from rig.log.reader import Problems, _catalog, _open, iter_messages
-from rig.log.schemas import TOPIC_RX, TOPIC_SIGNALS_PREFIX, TOPIC_TX
+from rig.log.reader import (
+    LoggedFrame,
+    Problems,
+    iter_frames,
+    iter_logged_frames,
+    iter_messages,
+    read_channels,
+)
+from rig.log.schemas import TOPIC_SIGNALS_PREFIX
 
 PathLike = str | Path
 
@@ -88,22 +101,14 @@ def _text_out(out: PathLike | TextIO) -> Iterator[TextIO]:
 
 def _signal_schemas(path: PathLike) -> dict[str, list[str]]:
     """Message name -> signal names (schema order) of every ``/signals/*`` channel."""
-    import json
-
-    f, size = _open(path)
-    try:
-        cat = _catalog(path, f, size)
-    finally:
-        f.close()
     out: dict[str, list[str]] = {}
-    for ch in cat.channels.values():
+    for ch in read_channels(path):
         if not ch.topic.startswith(TOPIC_SIGNALS_PREFIX):
             continue
-        schema = cat.schemas.get(ch.schema_id)
         names: list[str] = []
-        if schema is not None:
+        if ch.schema:
             try:
-                props = json.loads(schema.data).get("properties", {})
+                props = json.loads(ch.schema).get("properties", {})
                 names = [str(k) for k in props]
             except (ValueError, AttributeError):
                 names = []
@@ -220,35 +225,28 @@ def _export_wide_dir(
     return rows
 
 
-def _frames(
-    path: PathLike, messages: Iterable[str] | None, problems: Problems
-) -> Iterator[tuple[str, int, dict[str, Any]]]:
-    names = None if messages is None else set(messages)
-    for topic, log_time, frame in iter_messages(path, [TOPIC_RX, TOPIC_TX], problems=problems):
-        if names is None or frame.get("message") in names:
-            yield topic, log_time, frame
-
-
-def candump_line(log_time_ns: int, frame: dict[str, Any]) -> str:
-    """One ``candump -L`` line (without newline) for a decoded ``rig.CanFrame``."""
-    data: bytes = frame["data"]
-    stamp = f"({log_time_ns // 1_000_000_000:010d}.{log_time_ns // 1000 % 1_000_000:06d})"
-    ident = int(frame["id"])
-    if frame.get("error"):
+def candump_line(frame: LoggedFrame) -> str:
+    """One ``candump -L`` line (without newline) for a logged frame."""
+    t = frame.log_time_ns
+    stamp = f"({t // 1_000_000_000:010d}.{t // 1000 % 1_000_000:06d})"
+    ident = frame.arbitration_id
+    if frame.is_error_frame:
         head = f"{CAN_ERR_FLAG | (ident & 0x1FFFFFFF):08X}#"
-    elif frame.get("extended"):
+    elif frame.is_extended_id:
         head = f"{ident:08X}#"
     else:
         head = f"{ident:03X}#"
-    if frame.get("remote") and not frame.get("error"):
-        dlc = int(frame.get("dlc") or 0)
+    if frame.is_remote_frame and not frame.is_error_frame:
+        dlc = frame.dlc
         body = "R" + (f"{dlc:X}" if 0 < dlc <= 8 else "")
-    elif frame.get("fd"):
-        flags = (CANFD_BRS if frame.get("brs") else 0) | (CANFD_ESI if frame.get("esi") else 0)
-        body = f"#{flags:X}{data.hex().upper()}"
+    elif frame.is_fd:
+        flags = (CANFD_BRS if frame.bitrate_switch else 0) | (
+            CANFD_ESI if frame.error_state_indicator else 0
+        )
+        body = f"#{flags:X}{frame.data.hex().upper()}"
     else:
-        body = data.hex().upper()
-    return f"{stamp} {frame.get('bus') or 'can0'} {head}{body}"
+        body = frame.data.hex().upper()
+    return f"{stamp} {frame.channel or 'can0'} {head}{body}"
 
 
 def export_candump(
@@ -259,11 +257,11 @@ def export_candump(
     problems: Problems = None,
 ) -> int:
     """Write rx and tx frames in ``candump -L`` format, time ordered; returns frames."""
-    frames = _frames(path, messages, problems)
+    frames = iter_logged_frames(path, messages=messages, problems=problems)
     n = 0
     with _text_out(out) as f:
-        for _topic, log_time, frame in frames:
-            f.write(candump_line(log_time, frame) + "\n")
+        for frame in frames:
+            f.write(candump_line(frame) + "\n")
             n += 1
     return n
 
@@ -278,10 +276,10 @@ def export_asc(
     """Write rx and tx frames as a Vector ASC log (python-can ASCWriter); returns frames."""
     import can
 
-    frames = _frames(path, messages, problems)
+    frames = iter_frames(path, messages=messages, problems=problems)
     first = next(frames, None)
 
-    start = datetime.fromtimestamp(first[1] / 1e9) if first is not None else datetime.now()
+    start = datetime.fromtimestamp(first.timestamp) if first is not None else datetime.now()
 
     class _RunASCWriter(can.ASCWriter):
         """ASCWriter whose ``date`` line is the run start, not the export time."""
@@ -294,25 +292,8 @@ def export_asc(
     with _text_out(out) as f:
         writer = _RunASCWriter(f)
         try:
-            items = frames if first is None else _chain(first, frames)
-            for topic, log_time, frame in items:
-                writer.on_message_received(
-                    can.Message(
-                        timestamp=log_time / 1e9,
-                        arbitration_id=int(frame["id"]),
-                        is_extended_id=bool(frame.get("extended")),
-                        is_remote_frame=bool(frame.get("remote")),
-                        is_error_frame=bool(frame.get("error")),
-                        is_fd=bool(frame.get("fd")),
-                        bitrate_switch=bool(frame.get("brs")),
-                        error_state_indicator=bool(frame.get("esi")),
-                        is_rx=topic == TOPIC_RX,
-                        channel=frame.get("bus") or "can0",
-                        dlc=int(frame.get("dlc") or 0),
-                        data=frame["data"],
-                        check=False,
-                    )
-                )
+            for message in itertools.chain([] if first is None else [first], frames):
+                writer.on_message_received(message)
                 n += 1
         finally:
             if not f.closed:
@@ -321,63 +302,44 @@ def export_asc(
     return n
 
 
-def _chain(
-    first: tuple[str, int, dict[str, Any]], rest: Iterator[tuple[str, int, dict[str, Any]]]
-) -> Iterator[tuple[str, int, dict[str, Any]]]:
-    yield first
-    yield from rest
-
-
-def _default_out(path: str, fmt: str) -> str:
+def default_output(path: PathLike, fmt: str) -> Path:
+    """Where ``rig log export`` writes by default: the log's path with the format's suffix
+    (``.csv``, ``.log``, ``.asc``)."""
+    suffix = _SUFFIX.get(fmt)
+    if suffix is None:
+        raise LogError(f"{path}: export format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     p = Path(path)
-    return str(p.with_suffix(_SUFFIX[fmt]) if p.suffix else p.with_name(p.name + _SUFFIX[fmt]))
+    return p.with_suffix(suffix) if p.suffix else p.with_name(p.name + suffix)
 
 
-def main_export(path: str, fmt: str, out: str | None, messages: list[str] | None) -> int:
-    """``rig log export FILE --format csv|candump|asc [-o OUT]``.
-
-    ``OUT`` defaults to FILE with the format's suffix (.csv/.log/.asc); ``-`` is stdout;
-    an existing directory gives wide per-message CSVs. Exit code 0 = done, 1 = written
-    but the log was damaged (one line per problem on stderr), 2 = error.
-    """
+def export_log(
+    path: PathLike,
+    out: PathLike | TextIO,
+    fmt: str,
+    *,
+    messages: Iterable[str] | None = None,
+    problems: Problems = None,
+) -> int:
+    """Export the log in format ``fmt`` (one of :data:`FORMATS`) to ``out``; returns the
+    rows (CSV) or frames written. Raises LogError for an unknown format or when ``out``
+    is the log itself."""
     if fmt not in FORMATS:
-        print(
-            f"rig log export: format must be one of {', '.join(FORMATS)}, got {fmt!r}",
-            file=sys.stderr,
-        )
-        return 2
-    target = out if out is not None else _default_out(path, fmt)
-    if target == path:
-        print(f"rig log export: {path}: output would overwrite the log", file=sys.stderr)
-        return 2
-    dest: str | TextIO = sys.stdout if target == "-" else target
-    report = sys.stderr if target == "-" else sys.stdout
-    problems: list[str] = []
-    try:
-        if fmt == "csv":
-            n = export_csv(path, dest, messages=messages, problems=problems)
-            what = "signal rows" if not Path(target).is_dir() else "message rows"
-        elif fmt == "candump":
-            n = export_candump(path, dest, messages=messages, problems=problems)
-            what = "frames"
-        else:
-            n = export_asc(path, dest, messages=messages, problems=problems)
-            what = "frames"
-    except LogError as exc:
-        print(f"rig log export: {exc}", file=sys.stderr)
-        return 2
-    where = "stdout" if target == "-" else target
-    print(f"wrote {n} {what} ({fmt}) to {where}", file=report)
-    for problem in problems:
-        print(f"rig log export: warning: {problem}", file=sys.stderr)
-    return 1 if problems else 0
+        raise LogError(f"{path}: export format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    if isinstance(out, str | Path) and Path(out).resolve() == Path(path).resolve():
+        raise LogError(f"{path}: output would overwrite the log")
+    if fmt == "csv":
+        return export_csv(path, out, messages=messages, problems=problems)
+    if fmt == "candump":
+        return export_candump(path, out, messages=messages, problems=problems)
+    return export_asc(path, out, messages=messages, problems=problems)
 
 
 __all__ = [
     "FORMATS",
     "candump_line",
+    "default_output",
     "export_asc",
     "export_candump",
     "export_csv",
-    "main_export",
+    "export_log",
 ]

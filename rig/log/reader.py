@@ -31,7 +31,7 @@ import struct
 import sys
 import zlib
 from array import array
-from collections.abc import Iterable, Iterator
+from collections.abc import Generator, Iterable, Iterator
 from dataclasses import dataclass, field
 from operator import itemgetter
 from pathlib import Path
@@ -83,10 +83,10 @@ from rig.log.records import (
     summary_crc,
 )
 from rig.log.records import read_metadata as read_metadata_record
-from rig.log.schemas import SCHEMA_FRAME
+from rig.log.schemas import SCHEMA_FRAME, TOPIC_RX, TOPIC_TX
 
 if TYPE_CHECKING:
-    pass
+    import can
 
 _LOOSE_GROUP: Final = 4096
 _BIG_ENDIAN: Final = sys.byteorder == "big"
@@ -130,6 +130,68 @@ class LogInfo:
     size: int = 0
     chunk_count: int = 0
     compression: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class ChannelSchema:
+    """A channel's definition: topic, message encoding, metadata and its schema record.
+
+    ``schema`` is the raw schema data (for the rig's ``jsonschema`` channels: UTF-8 JSON
+    text); ``schema_name``/``schema_encoding``/``schema`` are empty when the channel has
+    no schema (schema id 0) or its schema record was not found.
+    """
+
+    topic: str
+    message_encoding: str
+    metadata: dict[str, str]
+    schema_name: str
+    schema_encoding: str
+    schema: bytes
+
+
+@dataclass(frozen=True, slots=True)
+class LoggedFrame:
+    """One CAN frame of ``/can/rx`` or ``/can/tx`` as the rig logged it (``rig.CanFrame``).
+
+    ``dlc`` is the data length in bytes (the requested length for a remote frame),
+    ``channel`` the stored bus name (the rig stores the role's bus name there) and
+    ``message`` the DBC message name, "" when unknown.
+    """
+
+    log_time_ns: int
+    direction: str  # "rx" or "tx"
+    channel: str
+    arbitration_id: int
+    is_extended_id: bool
+    is_fd: bool
+    is_error_frame: bool
+    is_remote_frame: bool
+    bitrate_switch: bool
+    error_state_indicator: bool
+    dlc: int
+    data: bytes
+    message: str
+
+    def to_can_message(self) -> can.Message:
+        """The frame as a :class:`can.Message`: timestamp = log time in seconds (float),
+        ``is_rx`` False for ``/can/tx``, ``channel`` None when none was stored."""
+        import can
+
+        return can.Message(
+            timestamp=self.log_time_ns / 1e9,
+            arbitration_id=self.arbitration_id,
+            is_extended_id=self.is_extended_id,
+            is_remote_frame=self.is_remote_frame,
+            is_error_frame=self.is_error_frame,
+            channel=self.channel or None,
+            dlc=self.dlc,
+            data=self.data,
+            is_fd=self.is_fd,
+            is_rx=self.direction == "rx",
+            bitrate_switch=self.bitrate_switch,
+            error_state_indicator=self.error_state_indicator,
+            check=False,
+        )
 
 
 # ---------------------------------------------------------------------- catalog records
@@ -542,7 +604,7 @@ def iter_messages(
 
 def _iter_messages(
     path: PathLike, wanted: set[str] | None, problems: Problems
-) -> Iterator[tuple[str, int, dict[str, Any]]]:
+) -> Generator[tuple[str, int, dict[str, Any]], None, None]:
     f, size = _open(path)
     found: list[str] = []
     count = 0
@@ -590,6 +652,129 @@ def _iter_messages(
     finally:
         f.close()
     _finish(found, problems, f"read {count} message(s)")
+
+
+def iter_logged_frames(
+    path: PathLike, *, messages: Iterable[str] | None = None, problems: Problems = None
+) -> Generator[LoggedFrame, None, None]:
+    """The CAN frames of ``/can/rx`` and ``/can/tx``, merged in log-time order.
+
+    ``messages`` keeps only frames whose stored DBC message name is one of them. A
+    truncated or damaged log is read as far as it goes; its problems are reported as by
+    :func:`iter_messages` (one LogError at the end, or appended to ``problems``). A file
+    that is missing or not MCAP raises LogError at the call. The file stays open while
+    the generator runs; ``close()`` it to release the file before the end.
+    """
+    _open(path)[0].close()
+    names = None if messages is None else {messages} if isinstance(messages, str) else set(messages)
+    return _iter_logged_frames(path, names, problems)
+
+
+def _iter_logged_frames(
+    path: PathLike, names: set[str] | None, problems: Problems
+) -> Generator[LoggedFrame, None, None]:
+    found: list[str] = []
+    count = 0
+    with contextlib.closing(_iter_messages(path, {TOPIC_RX, TOPIC_TX}, found)) as frames:
+        for topic, log_time, obj in frames:
+            frame = _logged_frame(path, topic, log_time, obj, names, found)
+            if frame is not None:
+                count += 1
+                yield frame
+    _finish(found, problems, f"read {count} frame(s)")
+
+
+def _logged_frame(
+    path: PathLike,
+    topic: str,
+    log_time: int,
+    obj: dict[str, Any],
+    names: set[str] | None,
+    found: list[str],
+) -> LoggedFrame | None:
+    """``obj`` as a LoggedFrame; None when filtered out or malformed (then reported)."""
+    message = obj.get("message")
+    if not isinstance(message, str):
+        message = ""
+    if names is not None and message not in names:
+        return None
+    data = obj.get("data")
+    ident = obj.get("id")
+    channel = obj.get("bus", "")
+    dlc = obj.get("dlc", len(data) if isinstance(data, bytes) else None)
+    if not (
+        isinstance(data, bytes)
+        and isinstance(ident, int)
+        and isinstance(dlc, int)
+        and isinstance(channel, str)
+    ):
+        _report(
+            found,
+            f"{path}: {topic}: frame(s) without an int id/dlc, base64 data or str bus; skipped",
+        )
+        return None
+    return LoggedFrame(
+        log_time_ns=log_time,
+        direction="rx" if topic == TOPIC_RX else "tx",
+        channel=channel,
+        arbitration_id=ident,
+        is_extended_id=bool(obj.get("extended")),
+        is_fd=bool(obj.get("fd")),
+        is_error_frame=bool(obj.get("error")),
+        is_remote_frame=bool(obj.get("remote")),
+        bitrate_switch=bool(obj.get("brs")),
+        error_state_indicator=bool(obj.get("esi")),
+        dlc=dlc,
+        data=data,
+        message=message,
+    )
+
+
+def iter_frames(
+    path: PathLike, *, messages: Iterable[str] | None = None, problems: Problems = None
+) -> Generator[can.Message, None, None]:
+    """The CAN frames of a rig log (``/can/rx`` and ``/can/tx``) as :class:`can.Message`,
+    in log-time order: timestamp = log time in seconds (float), ``channel`` = the stored
+    bus name, ``is_rx`` False for ``/can/tx``. Damage, filtering and closing as for
+    :func:`iter_logged_frames` (see also :meth:`LoggedFrame.to_can_message`).
+    """
+    return _can_messages(iter_logged_frames(path, messages=messages, problems=problems))
+
+
+def _can_messages(
+    frames: Generator[LoggedFrame, None, None],
+) -> Generator[can.Message, None, None]:
+    with contextlib.closing(frames):
+        for frame in frames:
+            yield frame.to_can_message()
+
+
+def read_channels(path: PathLike) -> list[ChannelSchema]:
+    """Every channel the log defines (in channel id order) with its schema.
+
+    Channels of a damaged log are those found while recovering it; channels that another
+    writer defined only inside chunks are not listed (they are found when messages are read).
+    """
+    f, size = _open(path)
+    try:
+        cat = _catalog(path, f, size)
+    finally:
+        f.close()
+    out: list[ChannelSchema] = []
+    for cid in sorted(cat.channels):
+        ch = cat.channels[cid]
+        schema = cat.schemas.get(ch.schema_id)
+        out.append(
+            ChannelSchema(
+                topic=ch.topic,
+                message_encoding=ch.message_encoding,
+                metadata=dict(ch.metadata),
+                schema_name=schema.name if schema is not None else "",
+                schema_encoding=schema.encoding if schema is not None else "",
+                schema=schema.data if schema is not None else b"",
+            )
+        )
+    return out
 
 
 def read_attachments(path: PathLike, *, problems: Problems = None) -> dict[str, bytes]:
@@ -832,27 +1017,18 @@ def format_info(info: LogInfo) -> str:
     return "\n".join(lines)
 
 
-def main_info(path: str) -> int:
-    """``rig log info FILE``: 0 = fine, 1 = damaged but read (problem on stderr), 2 = error."""
-    try:
-        info = read_info(path)
-    except LogError as exc:
-        print(f"rig log info: {exc}", file=sys.stderr)
-        return 2
-    print(format_info(info))
-    if info.problem:
-        print(f"rig log info: warning: {info.problem}", file=sys.stderr)
-        return 1
-    return 0
-
-
 __all__ = [
     "ChannelInfo",
+    "ChannelSchema",
     "LogInfo",
+    "LoggedFrame",
+    "Problems",
     "format_info",
+    "iter_frames",
+    "iter_logged_frames",
     "iter_messages",
-    "main_info",
     "read_attachments",
+    "read_channels",
     "read_info",
     "read_metadata",
 ]
