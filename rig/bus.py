@@ -32,10 +32,21 @@ Interface notes
   Timestamps are the kernel's receive time. Without a channel the group is
   :data:`rig.netns.DEFAULT_GROUP` (python-can's default IPv6 group delivers
   nothing inside the namespace).
-* Filters: ``RigBus.kernel_filtering`` tells whether the backend applies them
-  in the driver/kernel (socketcan, some kvaser/vector setups) or whether they
-  are applied in Python on every received frame. An empty filter list means
-  *receive nothing* (python-can alone would read it as "receive everything").
+* Filters: the backends that filter below Python whatever the id list
+  (:data:`KERNEL_FILTERING_INTERFACES`: socketcan in the kernel, up to
+  :data:`SOCKETCAN_FILTER_MAX` filters a socket; ``local`` on delivery) get the
+  filters through python-can's ``set_filters``. Every other backend is left
+  unfiltered and :class:`RigBus` applies python-can's filter semantics itself
+  (:class:`FrameFilter`): python-can's own software filter makes ``recv(0)``
+  return ``None`` at the first rejected frame, hiding the matching frames queued
+  behind it. (kvaser, vector and systec filter in hardware only for one filter,
+  or one per id type, which a role's id list rarely is.)
+  ``RigBus.kernel_filtering`` tells which of the two applies. An empty filter
+  list means *receive nothing* (python-can alone would read it as "receive
+  everything").
+
+Only python-can's public API is used on the wrapped bus: ``recv``, ``send``,
+``set_filters``, ``shutdown``, ``state``, ``protocol``, ``channel_info``.
 """
 
 from __future__ import annotations
@@ -44,7 +55,7 @@ import errno
 import ipaddress
 import re
 import time
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any, Final, Self
@@ -64,6 +75,12 @@ INTERFACE_ALIASES: dict[str, str] = {
 
 STANDARD_ID_MAX: Final = 0x7FF
 EXTENDED_ID_MAX: Final = 0x1FFFFFFF
+
+KERNEL_FILTERING_INTERFACES: Final = frozenset({"socketcan", "local"})
+"""python-can interfaces that apply any list of filters below Python (kernel, driver, delivery)."""
+
+SOCKETCAN_FILTER_MAX: Final = 512
+"""Linux ``CAN_RAW_FILTER_MAX``: more filters a socket are refused (the rig filters in Python)."""
 
 _RESERVED_OPTIONS: Final = frozenset({"interface", "channel", "can_filters"})
 _KEY_RE: Final = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -299,11 +316,63 @@ def _check_filters(filters: Iterable[Mapping[str, Any]]) -> list[can.typecheckin
     return checked
 
 
-# Frames that ask for nothing: the backend gets one exact filter on the highest
-# extended id (so kernel filtering drops nearly everything) and RigBus drops the rest.
+# Frames that ask for nothing: a kernel-filtering backend gets one exact filter on the
+# highest extended id (so the kernel drops nearly everything) and RigBus drops the rest.
 _NOTHING_FILTER: Final[list[can.typechecking.CanFilter]] = [
     {"can_id": EXTENDED_ID_MAX, "can_mask": EXTENDED_ID_MAX, "extended": True}
 ]
+
+
+@dataclass(frozen=True)
+class _Rule:
+    can_id: int
+    can_mask: int
+    extended: bool | None  # None: the filter has no "extended" key, it matches both kinds
+
+
+class FrameFilter:
+    """python-can's filter semantics (``can.BusABC.set_filters``), applied in Python.
+
+    A frame passes when at least one filter matches it: ``frame_id & can_mask ==
+    can_id & can_mask`` and, when the filter has ``"extended"``, the frame's
+    ``is_extended_id`` equals it. Lists of exact-id filters (what
+    :func:`filters_for` builds) are matched with one set look-up.
+    """
+
+    __slots__ = ("_exact", "_rules")
+
+    def __init__(self, filters: Iterable[can.typechecking.CanFilter]) -> None:
+        rules = tuple(
+            _Rule(int(f["can_id"]), int(f["can_mask"]), f.get("extended")) for f in filters
+        )
+        self._rules = rules
+        exact: set[tuple[int, bool]] | None = set()
+        for rule in rules:
+            if rule.extended is None:
+                exact = None
+                break
+            full = EXTENDED_ID_MAX if rule.extended else STANDARD_ID_MAX
+            if rule.can_mask & full != full:
+                exact = None
+                break
+            assert exact is not None
+            if rule.can_id & rule.can_mask & ~full == 0:  # else it matches no valid id
+                exact.add((rule.can_id & full, rule.extended))
+        self._exact = None if exact is None else frozenset(exact)
+
+    def matches(self, msg: can.Message) -> bool:
+        """True when *msg* passes at least one of the filters."""
+        frame_id = msg.arbitration_id
+        extended = msg.is_extended_id
+        exact = self._exact
+        if exact is not None and frame_id <= (EXTENDED_ID_MAX if extended else STANDARD_ID_MAX):
+            return (frame_id, extended) in exact
+        for rule in self._rules:
+            if (rule.extended is None or rule.extended == extended) and (
+                (frame_id ^ rule.can_id) & rule.can_mask == 0
+            ):
+                return True
+        return False
 
 
 _MAX_LATE_REJECTS: Final = 100_000
@@ -342,9 +411,16 @@ class RigBus:
         self._receive_own = receive_own_messages
         self._self_filter = self_filter
         self._accept_nothing = False
+        self._kernel_capable = spec.interface in KERNEL_FILTERING_INTERFACES
+        #: filters applied in Python (None: none, the backend filters or nothing is filtered)
+        self._soft: FrameFilter | None = None
         self._closed = False
         self._is_fd = bus.protocol in _FD_PROTOCOLS
         self._group_channel: str | int | None = spec.channel if self_filter is not None else None
+        # rig.vbus.LocalBus: everything queued in one call (rig's own API, not python-can's)
+        self._drain_queued: Callable[[int], Sequence[can.Message]] | None = getattr(
+            bus, "drain_queued", None
+        )
 
     # -- properties ---------------------------------------------------------------------------
     @property
@@ -369,14 +445,13 @@ class RigBus:
 
     @property
     def kernel_filtering(self) -> bool:
-        """True when the backend applies the current filters in the driver/kernel.
+        """True when the backend applies the filters below Python (kernel, driver, delivery).
 
-        python-can backends that can filter below Python set ``_is_filtered``
-        when ``_apply_filters`` succeeded (socketcan; kvaser with one filter;
-        vector; systec); for every other one ``BusABC.recv`` filters in
-        software with ``_matches_filters``.
+        The interfaces of :data:`KERNEL_FILTERING_INTERFACES`, unless a socketcan
+        bus was given more than :data:`SOCKETCAN_FILTER_MAX` filters; for every
+        other one the rig filters each received frame in Python (:class:`FrameFilter`).
         """
-        return bool(getattr(self._bus, "_is_filtered", False))
+        return self._kernel_capable and self._soft is None
 
     @property
     def state(self) -> can.BusState:
@@ -456,42 +531,38 @@ class RigBus:
         """The next frame that passes the filters, or ``None`` after *timeout* seconds.
 
         ``timeout=0.0`` (the default) never blocks: it returns a queued frame or
-        ``None``. Unlike python-can's ``BusABC.recv(0)``, a queued frame that
-        the filters reject does not hide the matching frames queued behind it.
-        ``None`` waits indefinitely.
+        ``None``. Unlike python-can's ``BusABC.recv(0)`` with software filters, a
+        queued frame that the filters reject does not hide the matching frames
+        queued behind it. ``None`` waits indefinitely.
         """
         self._check_open("receive")
-        bus = self._bus
-        deadline = None if timeout is None else time.monotonic() + max(timeout, 0.0)
-        wait = timeout
-        late_rejects = 0  # frames rejected after the deadline: bounded, so a flood cannot pin us
-        while True:
-            try:
-                msg, already_filtered = bus._recv_internal(timeout=wait)
-            except NotImplementedError:  # legacy backend overriding recv() only
-                msg, already_filtered = self._legacy_recv(wait), True
-            except (can.CanError, OSError, ValueError) as exc:
-                raise BusError(f"Cannot receive on CAN bus {self._name}: {_describe(exc)}") from exc
-            if msg is None:
-                if deadline is None:
-                    continue
-                return None
-            if self._accept(msg, already_filtered):
-                return msg
-            if deadline is not None:
+        recv = self._bus.recv
+        accept = self._accept
+        try:
+            if timeout is None:
+                while True:
+                    msg = recv(None)
+                    if msg is not None and accept(msg):
+                        return msg
+            wait = max(timeout, 0.0)
+            deadline = time.monotonic() + wait
+            late_rejects = 0  # rejected after the deadline: bounded, a flood cannot pin us
+            while True:
+                msg = recv(wait)
+                if msg is None:
+                    return None
+                if accept(msg):
+                    return msg
                 wait = max(deadline - time.monotonic(), 0.0)
                 if wait == 0.0:
                     late_rejects += 1
                     if late_rejects > _MAX_LATE_REJECTS:
                         return None
-
-    def _legacy_recv(self, timeout: float | None) -> can.Message | None:
-        try:
-            return self._bus.recv(timeout)
         except (can.CanError, OSError, ValueError) as exc:
             raise BusError(f"Cannot receive on CAN bus {self._name}: {_describe(exc)}") from exc
 
-    def _accept(self, msg: can.Message, already_filtered: bool) -> bool:
+    def _accept(self, msg: can.Message) -> bool:
+        """Own-frame echo, receive-nothing, FD on a classic bus, then the Python filters."""
         self_filter = self._self_filter
         if self_filter is not None:
             if self_filter.is_own(msg):
@@ -504,7 +575,8 @@ class RigBus:
             return False
         if msg.is_fd and not self._is_fd:
             return False
-        return already_filtered or self._bus._matches_filters(msg)
+        soft = self._soft
+        return soft is None or soft.matches(msg)
 
     def drain(self, max_frames: int = 1000) -> list[can.Message]:
         """Every frame queued now (at most *max_frames*), without blocking."""
@@ -512,16 +584,32 @@ class RigBus:
             raise BusError(
                 f"Expected drain max_frames greater than or equal to 0, but got {max_frames}."
             )
-        fast = getattr(self._bus, "drain_queued", None)
-        if fast is not None and self._self_filter is None and not self._accept_nothing:
-            self._check_open("receive")
+        self._check_open("receive")
+        fast = self._drain_queued
+        if (
+            fast is not None
+            and self._self_filter is None
+            and not self._accept_nothing
+            and self._soft is None
+        ):
             return list(fast(max_frames))
         frames: list[can.Message] = []
-        while len(frames) < max_frames:
-            msg = self.recv(0.0)
-            if msg is None:
-                break
-            frames.append(msg)
+        recv = self._bus.recv
+        accept = self._accept
+        rejects = 0  # bounded, so a flood of rejected frames cannot pin the loop
+        try:
+            while len(frames) < max_frames:
+                msg = recv(0.0)
+                if msg is None:
+                    break
+                if accept(msg):
+                    frames.append(msg)
+                else:
+                    rejects += 1
+                    if rejects > _MAX_LATE_REJECTS:
+                        break
+        except (can.CanError, OSError, ValueError) as exc:
+            raise BusError(f"Cannot receive on CAN bus {self._name}: {_describe(exc)}") from exc
         return frames
 
     def set_filters(self, filters: Iterable[Mapping[str, Any]] | None) -> None:
@@ -530,16 +618,23 @@ class RigBus:
         ``None`` accepts everything; an empty list accepts nothing.
         """
         self._check_open("set filters")
-        if filters is None:
-            self._accept_nothing = False
-            self._bus.set_filters(None)
-            return
-        checked = _check_filters(filters)
-        self._accept_nothing = not checked
+        checked = None if filters is None else _check_filters(filters)
+        backend: list[can.typechecking.CanFilter] | None = None
+        soft: FrameFilter | None = None
+        if checked is not None:
+            fits = self._kernel_capable and (
+                self._spec.interface != "socketcan" or len(checked) <= SOCKETCAN_FILTER_MAX
+            )
+            if fits:
+                backend = checked or _NOTHING_FILTER
+            elif checked:
+                soft = FrameFilter(checked)
         try:
-            self._bus.set_filters(checked or _NOTHING_FILTER)
+            self._bus.set_filters(backend)
         except (can.CanError, OSError) as exc:
             raise BusError(f"Cannot set filters on CAN bus {self._name}: {_describe(exc)}") from exc
+        self._accept_nothing = checked is not None and not checked
+        self._soft = soft
 
 
 def _multicast_guard(spec: BusSpec) -> None:
@@ -630,8 +725,11 @@ def open_bus(
 __all__ = [
     "EXTENDED_ID_MAX",
     "INTERFACE_ALIASES",
+    "KERNEL_FILTERING_INTERFACES",
+    "SOCKETCAN_FILTER_MAX",
     "STANDARD_ID_MAX",
     "BusSpec",
+    "FrameFilter",
     "RigBus",
     "filters_for",
     "known_interfaces",

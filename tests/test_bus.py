@@ -11,7 +11,9 @@ import pytest
 from rig import netns
 from rig.bus import (
     INTERFACE_ALIASES,
+    SOCKETCAN_FILTER_MAX,
     BusSpec,
+    FrameFilter,
     RigBus,
     filters_for,
     known_interfaces,
@@ -371,6 +373,103 @@ def test_python_can_software_filtering_agrees(virtual_channel: str) -> None:
         raw_rx.shutdown()
 
 
+# mask filters, filters without "extended" (both kinds), exact ones, one matching no valid id
+_MIXED_FILTERS: list[Any] = [
+    {"can_id": 0x100, "can_mask": 0x700, "extended": False},
+    {"can_id": 0x0055, "can_mask": 0x00FF},
+    {"can_id": 0x18FF50E5, "can_mask": 0x1FFFFFFF, "extended": True},
+    {"can_id": 0x7FF, "can_mask": 0x7FF, "extended": False},
+    {"can_id": 0x900, "can_mask": 0x1FFFFFFF, "extended": False},
+]
+_MIXED_FRAMES = [
+    *((ident, False) for ident in (0x000, 0x055, 0x100, 0x1FF, 0x200, 0x155, 0x7FF, 0x7FE, 0x100)),
+    *((ident, True) for ident in (0x100, 0x055, 0x12345655, 0x18FF50E5, 0x18FF50E4, 0x7FF, 0x900)),
+]
+
+
+def _documented_match(filters: list[Any], ident: int, extended: bool) -> bool:
+    """python-can's documented rule (BusABC.set_filters), written out independently."""
+    return any(
+        ident & f["can_mask"] == f["can_id"] & f["can_mask"]
+        and ("extended" not in f or f["extended"] == extended)
+        for f in filters
+    )
+
+
+@pytest.mark.parametrize(
+    "filters", [_MIXED_FILTERS, filters_for([(0x55, False), (0x55, True), (0x7FF, False)])]
+)
+def test_frame_filter_follows_python_can_semantics(filters: list[Any]) -> None:
+    rule = FrameFilter(filters)
+    for ident, extended in _MIXED_FRAMES:
+        msg = frame(ident, extended=extended)
+        expected = _documented_match(filters, ident, extended)
+        assert rule.matches(msg) is expected, (hex(ident), extended)
+    # a standard frame carrying an id above 0x7FF (python-can lets one be made): as python-can says
+    odd = can.Message(arbitration_id=0x855, is_extended_id=False, check=False)
+    assert rule.matches(odd) is _documented_match(filters, 0x855, False)
+
+
+def test_mask_filters_agree_with_python_can_bus(virtual_channel: str) -> None:
+    """The same mask/kind filters through RigBus (filters in Python) and a plain python-can bus."""
+    raw_rx = can.Bus(interface="virtual", channel=virtual_channel, can_filters=_MIXED_FILTERS)
+    try:
+        with (
+            open_bus(f"virtual:{virtual_channel}") as tx,
+            open_bus(f"virtual:{virtual_channel}", can_filters=_MIXED_FILTERS) as rx,
+        ):
+            assert not rx.kernel_filtering
+            for ident, extended in _MIXED_FRAMES:
+                tx.send(frame(ident, extended=extended))
+            expected = []
+            while (msg := raw_rx.recv(0.05)) is not None:  # python-can's own software filter
+                expected.append((msg.arbitration_id, msg.is_extended_id))
+            got = [(m.arbitration_id, m.is_extended_id) for m in rx.drain()]
+        assert got == expected
+        assert got == [item for item in _MIXED_FRAMES if _documented_match(_MIXED_FILTERS, *item)]
+    finally:
+        raw_rx.shutdown()
+
+
+def test_non_blocking_recv_is_not_hidden_by_rejected_frames(virtual_channel: str) -> None:
+    """python-can's BusABC.recv(0) gives None at the first rejected frame; RigBus.recv() does not."""
+    with (
+        open_bus(f"virtual:{virtual_channel}") as tx,
+        open_bus(f"virtual:{virtual_channel}", can_filters=filters_for([(0x10, False)])) as rx,
+    ):
+        for ident in (0x11, 0x12, 0x13, 0x10, 0x14, 0x10):
+            tx.send(frame(ident))
+        first, second = rx.recv(), rx.recv()
+        assert first is not None and second is not None
+        assert (first.arbitration_id, second.arbitration_id) == (0x10, 0x10)
+        assert rx.recv() is None
+
+
+class _RecvOnlyBus(can.BusABC):
+    """A backend with python-can's public surface only: recv() overridden, no _recv_internal."""
+
+    def __init__(self, frames: list[can.Message]) -> None:
+        self._frames = list(frames)
+        self.channel_info = "recv-only test bus"
+        super().__init__(channel="recv-only")
+
+    def recv(self, timeout: float | None = None) -> can.Message | None:
+        return self._frames.pop(0) if self._frames else None
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        self._frames.append(msg)
+
+
+def test_recv_only_backend_filters_and_drains() -> None:
+    frames = [frame(ident) for ident in (0x1, 0x2, 0x3, 0x2, 0x4)]
+    with RigBus(_RecvOnlyBus(frames), BusSpec("recvonly", "x")) as bus:
+        bus.set_filters(filters_for([(0x2, False), (0x4, False)]))
+        assert [m.arbitration_id for m in bus.drain()] == [0x2, 0x2, 0x4]
+        bus.send(frame(0x5))
+        bus.send(frame(0x4))
+        assert bus.recv(0.5) is not None and bus.recv() is None
+
+
 @pytest.mark.parametrize(
     "bad",
     [
@@ -472,3 +571,24 @@ def test_socketcan_vcan0_kernel_filters() -> None:
         tx.send(can.Message(arbitration_id=0x77, data=bytes(64), is_fd=True))
         got = rx.recv(1.0)
         assert got is not None and got.is_fd and len(got.data) == 64
+
+
+@pytest.mark.socketcan
+def test_socketcan_more_filters_than_the_kernel_takes() -> None:
+    """Past CAN_RAW_FILTER_MAX the rig filters in Python; the result is the same frames."""
+    wanted = [(ident, False) for ident in range(0x100, 0x100 + SOCKETCAN_FILTER_MAX + 1)]
+    with (
+        open_bus("socketcan:vcan0") as tx,
+        open_bus("socketcan:vcan0", can_filters=filters_for(wanted)) as rx,
+    ):
+        assert not rx.kernel_filtering
+        for ident in (0x0FF, 0x100, 0x50, 0x300, 0x301, 0x7FF, 0x300):
+            tx.send(frame(ident))
+        got = [
+            m.arbitration_id
+            for m in (rx.recv(1.0), rx.recv(1.0), rx.recv(1.0))
+            if m is not None
+        ]
+        assert got == [0x100, 0x300, 0x300] and rx.drain() == []
+        rx.set_filters(filters_for(wanted[:3]))
+        assert rx.kernel_filtering
