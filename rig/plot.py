@@ -1,18 +1,39 @@
 """Plot a run log: stacked panels of signals over a shared time axis, written as a PNG.
 
-    rig plot LOG [-o OUT.png] [--layout NAME] [--signal M.S ...] [--node n.port ...] [--from S] [--to S]
-
 What is plotted comes from the MCAP log alone: decoded CAN signals (``/signals/<Message>``,
-named ``Message.Signal``) and node values (``/nodes/<node>``, named ``node:node.port``). Units
-come from the DBC and the config the rig attached to the log (the DBC's signal units; a node's
-port units from its model class, for the rig's registered models only, or its profile
-parameters), else from the port name's suffix (``_rpm``, ``_nm``, ``_mps3`` ...).
+named ``Message.Signal``) and node values (``/nodes/<node>``, named ``node:node.port``). Signal
+units and value tables come from the DBCs attached to the log; a node port's unit from the log's
+``ports/<node>`` metadata record (port name -> JSON ``{"direction", "unit", "signal"}``, written
+by the loop). A log without that record for a node (older logs) gets the port name's suffix
+(``_rpm``, ``_nm``, ``_mps3`` ...) as unit. Nothing is imported from the models or re-read from
+the config.
 
-A *spec* is either the name of a built-in layout (:data:`LAYOUTS`) or a comma-separated list
-of series (``ECM_Engine.Eng_Speed,node:powertrain.jerk_mps3``; ``signal:M.S``, ``/signals/M.S``
-and ``/nodes/n.port`` are accepted too) drawn one panel per unit. Without a spec the layout is
-picked from the run name in the log's ``run`` metadata (``fhev_*`` -> ``fhev_engine_start``,
-``emfs_*`` -> ``emfs_fuel``).
+What to draw is a *layout* or a *series list*. A layout is a YAML file (``*.plot.yaml``) beside
+the rig configs, loaded by :func:`load_layout`::
+
+    configs: [fhev_plant.yaml]          # optional: other configs here plotted with this layout
+    panels:                             # one subplot each, top to bottom
+      - title: Speeds                   # required
+        quantity: speed                 # optional: the y label's word before the unit
+        series:                         # required, at least one
+          - ref: ECM_Engine.Eng_Speed|node:powertrain.engine_speed_rpm   # alternatives, first in log wins
+            label: engine               # optional: legend text (default: the ref)
+            step: false                 # optional: draw a staircase (states, enums)
+            optional: false             # optional: leave out silently when not in the log
+
+A ref is ``Message.Signal`` or ``node:node.port``. An unknown key, a missing or mistyped value or
+a bad ref is one :class:`~rig.errors.ConfigError` line naming the file and the key.
+
+Without a layout or series, the layout of a run is found beside the config it was run from (the
+``config`` of the log's ``run`` metadata record, as given to ``rig run``, relative to the working
+directory): ``<config stem>.plot.yaml``, else the ``*.plot.yaml`` there whose ``configs`` list
+names the config's file. No layout found is one :class:`~rig.errors.LogError` line that says to
+give one. :func:`resolve_layout` also takes a shipped layout's bare name (``fhev_engine_start``,
+``emfs_fuel``: the files in :data:`SHIPPED_LAYOUT_DIR`).
+
+A series list (``ECM_Engine.Eng_Speed``, ``node:powertrain.jerk_mps3``; ``signal:M.S``,
+``/signals/M.S`` and ``/nodes/n.port`` are accepted too; items may hold comma-separated refs) is
+drawn one panel per unit.
 
 Time is in seconds from the log start (the first message of any channel); ``t_from``/``t_to``
 cut a window out of that. In a panel, series of a second unit go on a right-hand axis.
@@ -28,17 +49,19 @@ and the process-wide pyplot backend is left alone.
 
 from __future__ import annotations
 
+import json
 import math
-import sys
 from array import array
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from types import TracebackType
 from typing import TYPE_CHECKING, Any, Final
 
 from rig.errors import ConfigError, LogError, RigError
-from rig.log.reader import iter_messages, read_attachments, read_info
+from rig.log.reader import iter_messages, read_attachments, read_info, read_metadata
 from rig.log.schemas import TOPIC_NODES_PREFIX, TOPIC_SIGNALS_PREFIX
+from rig.model import read_yaml
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -51,12 +74,19 @@ PANEL_HEIGHT_IN: Final = 1.9
 FIG_WIDTH_IN: Final = 11.0
 DPI: Final = 100
 
+#: a layout file's name ends with this; the part before it is the layout's name
+LAYOUT_SUFFIX: Final = ".plot.yaml"
+#: the layouts shipped beside the project's rig configs (a source checkout or editable install)
+SHIPPED_LAYOUT_DIR: Final = Path(__file__).resolve().parents[1] / "configs"
+#: metadata record name prefix of a node's port descriptions (``ports/<node>``)
+PORTS_RECORD_PREFIX: Final = "ports/"
+
 
 class PlotDependencyError(RigError, ImportError):
     """matplotlib is not installed."""
 
 
-# ---------------------------------------------------------------------- specs
+# ---------------------------------------------------------------------- layouts
 @dataclass(frozen=True)
 class Series:
     """One line of a panel.
@@ -81,77 +111,15 @@ class Panel:
     series: tuple[Series, ...]
 
 
-LAYOUTS: Final[dict[str, tuple[Panel, ...]]] = {
-    # seed 000 Fig. 11: the engine start of the FHEV (mode switch electric drive -> hybrid)
-    "fhev_engine_start": (
-        Panel(
-            "Speeds",
-            "speed",
-            (
-                Series("ECM_Engine.Eng_Speed|node:powertrain.engine_speed_rpm", "engine"),
-                Series("ISG_Feedback.ISG_SpeedActual|node:powertrain.isg_speed_rpm", "ISG"),
-                Series("RIG_Vehicle.Veh_Speed|node:powertrain.vehicle_speed_kmh", "vehicle"),
-            ),
-        ),
-        Panel(
-            "Torques",
-            "torque",
-            (
-                Series("ECM_Engine.Eng_Torque|node:powertrain.engine_torque_nm", "engine"),
-                Series("ISG_Feedback.ISG_TorqueActual|node:powertrain.isg_torque_nm", "ISG"),
-                Series("node:powertrain.clutch_torque_nm", "clutch"),
-                Series("RIG_Driver.Drv_TorqueRequest|node:driver.torque_nm", "driver request"),
-            ),
-        ),
-        Panel(
-            "Clutch actuator",
-            "pressure / displacement",
-            (
-                Series(
-                    "HSV_ClutchFeedback.Clutch_Pressure|node:powertrain.clutch_pressure_bar",
-                    "clutch pressure",
-                ),
-                Series(
-                    "HSV_ClutchFeedback.Clutch_PistonPosition|node:powertrain.piston_position_mm",
-                    "piston displacement",
-                ),
-            ),
-        ),
-        Panel("Vehicle jerk", "jerk", (Series("node:powertrain.jerk_mps3", "vehicle jerk"),)),
-        Panel(
-            "Start sequence",
-            "state",
-            (
-                Series("VCU_Status.VCU_StartPhase", "VCU start phase", step=True, optional=True),
-                Series("ECM_Engine.Eng_State", "engine state", step=True, optional=True),
-            ),
-        ),
-    ),
-    # seed 003: the DECU fuel-flow loop against the fuel metering system
-    "emfs_fuel": (
-        Panel(
-            "Power lever",
-            "angle",
-            (Series("RIG_Operator.PowerLeverAngle|node:operator.pla_deg", "power lever angle"),),
-        ),
-        Panel(
-            "Fuel flow",
-            "fuel flow",
-            (
-                Series("DECU_Status.FuelFlowDemand|node:decu.demand_pph", "demand (DECU)"),
-                Series("EMFS_Fuel.FuelFlow|node:fms.flow_pph", "flow (FMS)"),
-            ),
-        ),
-        Panel(
-            "Fuel metering command",
-            "voltage",
-            (Series("DECU_FuelCmd.FuelMeterCmd|node:decu.command_v", "FMS command"),),
-        ),
-    ),
-}
+@dataclass(frozen=True)
+class Layout:
+    """A plot layout file: its name (file name without ``.plot.yaml``), panels, and the other
+    configs of its directory it is the layout of."""
 
-#: run-name prefix -> layout, for logs plotted without a spec
-AUTO_LAYOUTS: Final = (("fhev_", "fhev_engine_start"), ("emfs_", "emfs_fuel"))
+    name: str
+    path: Path
+    panels: tuple[Panel, ...]
+    configs: tuple[str, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -194,37 +162,142 @@ def parse_ref(text: str) -> _Ref:
     return _Ref(kind, owner, name)
 
 
-def _parse_list(items: Iterable[str]) -> tuple[Panel, ...]:
-    series = [Series(part.strip()) for item in items for part in item.split(",") if part.strip()]
+def parse_series(items: Iterable[str]) -> tuple[Series, ...]:
+    """A series list: refs, each item possibly holding several separated by commas."""
+    series = tuple(Series(part.strip()) for item in items for part in item.split(",") if part.strip())
     if not series:
         raise ConfigError("no series given to plot")
     for s in series:
         parse_ref(s.ref)  # one-line error now rather than a missing note later
-    return (Panel("", "", tuple(series)),)  # split by unit once the units are known
+    return series
 
 
-def resolve_spec(
-    spec: str | None, run_name: str = "", where: str = ""
-) -> tuple[str, tuple[Panel, ...]]:
-    """(name, panels) of a layout name or a series list; None picks the layout by run name.
+_LAYOUT_KEYS: Final = ("configs", "panels")
+_PANEL_KEYS: Final = ("title", "quantity", "series")
+_SERIES_KEYS: Final = ("ref", "label", "step", "optional")
 
-    ``where`` (the log) prefixes the error when no layout fits the run name.
-    """
-    if spec is None or not spec.strip():
-        for prefix, layout in AUTO_LAYOUTS:
-            if run_name.startswith(prefix):
-                return layout, LAYOUTS[layout]
-        run_txt = f'run "{run_name}"' if run_name else "a run without a name in its metadata"
-        raise LogError(
-            f"{where + ': ' if where else ''}no plot layout for {run_txt}; choose a layout "
-            f"({', '.join(LAYOUTS)}) or list signals/nodes"
+
+@dataclass(frozen=True)
+class _At:
+    """Where in a layout file a value is, for errors: ``file: panels[0].series[1]``."""
+
+    file: str
+    key: str = ""
+
+    def __str__(self) -> str:
+        return f"{self.file}: {self.key}" if self.key else self.file
+
+    def sub(self, key: str) -> _At:
+        return _At(self.file, f"{self.key}.{key}" if self.key and not key.startswith("[") else self.key + key)
+
+
+def _mapping(doc: Any, at: _At, keys: Sequence[str], required: Sequence[str]) -> Mapping[str, Any]:
+    if not isinstance(doc, Mapping):
+        raise ConfigError(f"{at}: must be a mapping with keys {', '.join(keys)}, but got {doc!r}.")
+    for key in doc:
+        if key not in keys:
+            raise ConfigError(f'{at}: unknown key "{key}" (keys: {", ".join(keys)}).')
+    for key in required:
+        if key not in doc:
+            raise ConfigError(f'{at}: missing key "{key}".')
+    return doc
+
+
+def _typed(doc: Mapping[str, Any], key: str, kind: type, default: Any, at: _At) -> Any:
+    value = doc.get(key, default)
+    if not isinstance(value, kind) or (kind is not bool and isinstance(value, bool)):
+        raise ConfigError(f"{at.sub(key)}: must be a {kind.__name__}, but got {value!r}.")
+    return value
+
+
+def _list(doc: Mapping[str, Any], key: str, at: _At) -> list[Any]:
+    value = doc.get(key)
+    if not isinstance(value, list) or not value:
+        raise ConfigError(f"{at.sub(key)}: must be a non-empty list, but got {value!r}.")
+    return value
+
+
+def parse_layout(doc: Any, path: PathLike) -> Layout:
+    """Validate a parsed layout document (see the module docstring); ``path`` names it in errors."""
+    p = Path(path)
+    at = _At(str(p))
+    top = _mapping(doc, at, _LAYOUT_KEYS, ("panels",))
+    configs = top.get("configs", [])
+    if not isinstance(configs, list) or not all(isinstance(c, str) and c for c in configs):
+        raise ConfigError(f"{at.sub('configs')}: must be a list of config file names, but got {configs!r}.")
+    panels: list[Panel] = []
+    for i, pdoc in enumerate(_list(top, "panels", at)):
+        pat = at.sub("panels").sub(f"[{i}]")
+        pm = _mapping(pdoc, pat, _PANEL_KEYS, ("title", "series"))
+        series: list[Series] = []
+        for j, sdoc in enumerate(_list(pm, "series", pat)):
+            sat = pat.sub("series").sub(f"[{j}]")
+            sm = _mapping(sdoc, sat, _SERIES_KEYS, ("ref",))
+            ref = _typed(sm, "ref", str, "", sat)
+            for alt in ref.split("|"):
+                try:
+                    parse_ref(alt)
+                except ConfigError:
+                    raise ConfigError(
+                        f'{sat.sub("ref")}: expected Message.Signal or node:node.port (alternatives '
+                        f'separated by "|"), but got "{ref}".'
+                    ) from None
+            series.append(
+                Series(
+                    ref,
+                    _typed(sm, "label", str, "", sat),
+                    _typed(sm, "step", bool, False, sat),
+                    _typed(sm, "optional", bool, False, sat),
+                )
+            )
+        panels.append(
+            Panel(_typed(pm, "title", str, "", pat), _typed(pm, "quantity", str, "", pat), tuple(series))
         )
-    spec = spec.strip()
-    if spec in LAYOUTS:
-        return spec, LAYOUTS[spec]
-    if not any(c in spec for c in ".,:/"):  # a bare word: meant as a layout name
-        raise ConfigError(f'unknown plot layout "{spec}" (layouts: {", ".join(LAYOUTS)})')
-    return "", _parse_list([spec])
+    name = p.name[: -len(LAYOUT_SUFFIX)] if p.name.endswith(LAYOUT_SUFFIX) else p.stem
+    return Layout(name, p, tuple(panels), tuple(configs))
+
+
+def load_layout(path: PathLike) -> Layout:
+    """Read and validate a layout file (``*.plot.yaml``)."""
+    doc, _ = read_yaml(path, "plot layout")
+    return parse_layout(doc, path)
+
+
+def resolve_layout(spec: PathLike) -> Layout:
+    """A layout file's path, or the bare name of a shipped layout (``fhev_engine_start``)."""
+    text = str(spec).strip()
+    if isinstance(spec, Path) or text.endswith((".yaml", ".yml")) or "/" in text or "\\" in text:
+        return load_layout(spec)
+    shipped = SHIPPED_LAYOUT_DIR / f"{text}{LAYOUT_SUFFIX}"
+    if not text or not shipped.is_file():
+        names = sorted(p.name[: -len(LAYOUT_SUFFIX)] for p in SHIPPED_LAYOUT_DIR.glob(f"*{LAYOUT_SUFFIX}"))
+        raise ConfigError(
+            f'unknown plot layout "{text}": not a layout file (*{LAYOUT_SUFFIX}) nor a shipped '
+            f"layout ({', '.join(names) or 'none'} in {SHIPPED_LAYOUT_DIR})."
+        )
+    return load_layout(shipped)
+
+
+def layout_for_config(config: PathLike) -> Layout | None:
+    """The layout of a rig config: ``<stem>.plot.yaml`` beside it, else the layout there whose
+    ``configs`` lists the config's file name; None when there is none."""
+    cfg = Path(config)
+    own = cfg.with_name(cfg.stem + LAYOUT_SUFFIX)
+    if own.is_file():
+        return load_layout(own)
+    if not cfg.parent.is_dir():
+        return None
+    listing = [
+        layout
+        for path in sorted(cfg.parent.glob(f"*{LAYOUT_SUFFIX}"))
+        if cfg.name in (layout := load_layout(path)).configs
+    ]
+    if len(listing) > 1:
+        raise ConfigError(
+            f'{cfg}: {len(listing)} plot layouts list this config: '
+            f'{" and ".join(str(la.path) for la in listing)}; keep it in one.'
+        )
+    return listing[0] if listing else None
 
 
 # ---------------------------------------------------------------------- units
@@ -278,14 +351,29 @@ class _Meta:
         return ""
 
 
-def _load_meta(attachments: Mapping[str, bytes]) -> _Meta:
+def _port_unit(text: str) -> str | None:
+    """The unit of one ``ports/<node>`` entry, None when it is not the expected JSON object."""
+    try:
+        doc = json.loads(text)
+    except ValueError:
+        return None
+    unit = doc.get("unit") if isinstance(doc, dict) else None
+    return _norm_unit(unit) if isinstance(unit, str) else None
+
+
+def _load_meta(attachments: Mapping[str, bytes], metadata: Mapping[str, Mapping[str, str]]) -> _Meta:
     meta = _Meta()
     for name, data in attachments.items():
         if name.lower().endswith(".dbc"):
             _dbc_meta(meta, data)
-    for name, data in attachments.items():
-        if name.lower().endswith((".yaml", ".yml")):
-            _config_meta(meta, data)
+    for record, ports in metadata.items():
+        if not record.startswith(PORTS_RECORD_PREFIX):
+            continue
+        node = record[len(PORTS_RECORD_PREFIX) :]
+        for port, text in ports.items():
+            unit = _port_unit(text)
+            if unit is not None:  # a malformed entry only costs its unit (the suffix's instead)
+                meta.node_units[(node, port)] = unit
     return meta
 
 
@@ -303,27 +391,6 @@ def _dbc_meta(meta: _Meta, data: bytes) -> None:
             meta.signal_units[key] = _norm_unit(sig.unit)
             if sig.choices:
                 meta.choices[key] = {int(k): str(v) for k, v in sig.choices.items()}
-
-
-def _config_meta(meta: _Meta, data: bytes) -> None:
-    import yaml
-
-    try:
-        doc = yaml.safe_load(data)
-    except yaml.YAMLError:
-        return
-    nodes = doc.get("nodes") if isinstance(doc, dict) else None
-    if not isinstance(nodes, dict):
-        return
-    for node, ndoc in nodes.items():
-        if not isinstance(ndoc, dict):
-            continue
-        params = ndoc.get("params")
-        outs = params.get("outputs") if isinstance(params, dict) else None
-        if ndoc.get("model") == "profile" and isinstance(outs, dict):
-            for port, pdoc in outs.items():
-                if isinstance(pdoc, dict) and "unit" in pdoc:
-                    meta.node_units[(str(node), str(port))] = _norm_unit(str(pdoc["unit"]))
 
 
 # ---------------------------------------------------------------------- data
@@ -352,7 +419,11 @@ class PanelResult:
 
 @dataclass
 class Plot:
-    """A drawn figure (matplotlib ``Figure``, Agg canvas) and what is on it."""
+    """A drawn figure (matplotlib ``Figure``, Agg canvas) and what is on it.
+
+    ``layout`` is the layout's name, "" for a series list. A context manager: :meth:`close`
+    (safe twice) frees the figure.
+    """
 
     figure: Figure
     layout: str
@@ -360,6 +431,32 @@ class Plot:
     missing: list[str]
     problems: list[str]
     size_px: tuple[int, int]
+
+    def save(self, out_png: PathLike) -> Path:
+        """Write the figure as a PNG (its directory made if needed); LogError when it cannot."""
+        out = Path(out_png)
+        try:
+            if out.parent and not out.parent.exists():
+                out.parent.mkdir(parents=True, exist_ok=True)
+            self.figure.savefig(out, format="png", dpi=DPI)
+        except (OSError, ValueError) as exc:  # ValueError: e.g. a NUL byte in the path
+            reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
+            raise LogError(f"{out}: cannot write plot: {reason}") from None
+        return out
+
+    def close(self) -> None:
+        self.figure.clear()
+
+    def __enter__(self) -> Plot:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
 
 
 def _number(value: Any, choices: dict[str, int] | None) -> float:
@@ -495,28 +592,70 @@ def _draw_panel(ax: Axes, panel: PanelResult, quantity: str, colors: Sequence[st
     )
 
 
+def _run_layout(run: Mapping[str, str], where: str) -> Layout:
+    """The layout found beside the run's config (see the module docstring), or a LogError."""
+    config = run.get("config", "")
+    run_name = run.get("name", "")
+    layout = layout_for_config(config) if config else None
+    if layout is not None:
+        return layout
+    run_txt = f'run "{run_name}"' if run_name else "the run"
+    if not config:
+        found = "its metadata names no config"
+    else:
+        stem = Path(config).stem
+        found = f"no {stem}{LAYOUT_SUFFIX} beside its config {config} and no layout there lists it"
+    raise LogError(
+        f"{where}: no plot layout for {run_txt} ({found}); "
+        f"give a layout file (--layout FILE{LAYOUT_SUFFIX}) or series (--signal/--node)"
+    )
+
+
 def build_plot(
     log_path: PathLike,
     *,
-    spec: str | None = None,
+    layout: Layout | PathLike | None = None,
+    series: Sequence[str] | None = None,
     t_from: float | None = None,
     t_to: float | None = None,
     title: str | None = None,
 ) -> Plot:
-    """Read the log and draw the figure (not saved); see the module docstring."""
+    """Read the log and draw the figure (not saved); see the module docstring.
+
+    ``layout``: a :class:`Layout`, a layout file or a shipped layout's name; ``series``: a series
+    list instead. With neither, the layout beside the run's config. ``t_from``/``t_to``: window in
+    seconds from the log start. Raises LogError (log unreadable, nothing to plot, no layout),
+    ConfigError (bad layout or series) or PlotDependencyError.
+    """
     name = str(log_path)
+    if layout is not None and series:
+        raise ConfigError("give a plot layout or --signal/--node series, not both")
     if t_from is not None and t_to is not None and t_to <= t_from:
         raise ConfigError(f"time window {t_from:g} .. {t_to:g} s is empty")
     info = read_info(log_path)
-    run = info.metadata.get("run", {})
+    problems: list[str] = []
+    metadata = read_metadata(log_path, problems=problems)
+    run = metadata.get("run", {})
     run_name = run.get("name", "")
-    layout, panels = resolve_spec(spec, run_name, name)
+    chosen_layout: Layout | None
+    panels: tuple[Panel, ...] = ()
+    if series:
+        chosen_layout = None
+        panels = (Panel("", "", parse_series(series)),)  # split by unit once the units are known
+    elif isinstance(layout, Layout):
+        chosen_layout = layout
+    elif layout is not None:
+        chosen_layout = resolve_layout(layout)
+    else:
+        chosen_layout = _run_layout(run, name)
+    if chosen_layout is not None:
+        panels = chosen_layout.panels
+    layout_name = chosen_layout.name if chosen_layout is not None else ""
     if info.start_ns is None:
         raise LogError(f"{name}: no messages in the log, nothing to plot")
     present_topics = {c.topic for c in info.channels if c.count > 0}
-    problems: list[str] = []
     attachments = read_attachments(log_path, problems=problems)
-    meta = _load_meta(attachments)
+    meta = _load_meta(attachments, metadata)
 
     candidates: dict[Series, list[_Ref]] = {
         s: [parse_ref(alt) for alt in s.ref.split("|")] for p in panels for s in p.series
@@ -540,7 +679,7 @@ def build_plot(
 
     results: list[tuple[PanelResult, str]] = []
     figure_missing: list[str] = []
-    if not layout:  # a series list: one panel per unit, in order of first appearance
+    if chosen_layout is None:  # a series list: one panel per unit, in order of first appearance
         by_unit: dict[str, PanelResult] = {}
         absent: list[_Ref] = []
         for s, refs in candidates.items():
@@ -579,7 +718,7 @@ def build_plot(
                 figure_missing.extend(pr.missing)
 
     if not results:
-        what = f'layout "{layout}"' if layout else "the series"
+        what = f'layout "{layout_name}"' if chosen_layout is not None else "the series"
         run_txt = f' (run "{run_name}")' if run_name else ""
         if outside_window:
             end = (info.end_ns - info.start_ns) / 1e9 if info.end_ns is not None else 0.0
@@ -626,7 +765,7 @@ def build_plot(
     w, h = fig.canvas.get_width_height()
     return Plot(
         figure=fig,
-        layout=layout,
+        layout=layout_name,
         panels=[pr for pr, _ in results],
         missing=figure_missing,
         problems=problems,
@@ -634,89 +773,28 @@ def build_plot(
     )
 
 
-def _save(plot: Plot, out_png: PathLike) -> Path:
-    out = Path(out_png)
-    try:
-        if out.parent and not out.parent.exists():
-            out.parent.mkdir(parents=True, exist_ok=True)
-        plot.figure.savefig(out, format="png", dpi=DPI)
-    except (OSError, ValueError) as exc:  # ValueError: e.g. a NUL byte in the path
-        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
-        raise LogError(f"{out}: cannot write plot: {reason}") from None
-    return out
-
-
 def plot_run(
     log_path: PathLike,
     out_png: PathLike,
     *,
-    spec: str | None = None,
+    layout: Layout | PathLike | None = None,
+    series: Sequence[str] | None = None,
     t_from: float | None = None,
     t_to: float | None = None,
     title: str | None = None,
 ) -> Path:
-    """Plot a run log into a PNG and return its path.
-
-    ``spec``: a layout name (:data:`LAYOUTS`) or a comma-separated series list
-    (``Message.Signal``, ``node:node.port``); None picks the layout from the run name.
-    ``t_from``/``t_to``: window in seconds from the log start. Raises LogError (log
-    unreadable, nothing to plot), ConfigError (bad spec) or PlotDependencyError.
-    """
-    plot = build_plot(log_path, spec=spec, t_from=t_from, t_to=t_to, title=title)
-    try:
-        return _save(plot, out_png)
-    finally:
-        plot.figure.clear()
-
-
-def main_plot(
-    path: str,
-    out: str | None,
-    spec: str | None,
-    signals: list[str] | None,
-    nodes: list[str] | None,
-    t_from: float | None,
-    t_to: float | None,
-) -> int:
-    """``rig plot LOG [-o OUT.png] [--layout NAME] [--signal M.S ...] [--node n.port ...]``.
-
-    OUT defaults to LOG with the suffix ``.png``. Exit code 0 = written, 1 = written but the
-    log is damaged (a warning line per problem on stderr), 2 = error (one line on stderr).
-    """
-    items = list(signals or [])
-    items += [
-        n if n.startswith(("node:", TOPIC_NODES_PREFIX)) else f"node:{n}" for n in nodes or []
-    ]
-    try:
-        if spec and items:
-            raise ConfigError("give a plot layout or --signal/--node series, not both")
-        if items:
-            _parse_list(items)
-        target = Path(out) if out is not None else Path(path).with_suffix(".png")
-        if target.exists() and Path(path).exists() and target.samefile(path):
-            raise LogError(f"{path}: output would overwrite the log")
-        plot = build_plot(path, spec=",".join(items) if items else spec, t_from=t_from, t_to=t_to)
-        try:
-            written = _save(plot, target)
-        finally:
-            plot.figure.clear()
-    except RigError as exc:
-        print(f"rig plot: {exc}", file=sys.stderr)
-        return 2
-    n_lines = sum(len(p.lines) for p in plot.panels)
-    w, h = plot.size_px
-    what = f"layout {plot.layout}" if plot.layout else "series list"
-    print(f"wrote {written} ({what}: {len(plot.panels)} panels, {n_lines} series, {w}x{h} px)")
-    for m in plot.missing:
-        print(f"rig plot: note: not in log: {m}", file=sys.stderr)
-    for problem in plot.problems:
-        print(f"rig plot: warning: {problem}", file=sys.stderr)
-    return 1 if plot.problems else 0
+    """Plot a run log into a PNG and return its path (arguments as :func:`build_plot`)."""
+    with build_plot(
+        log_path, layout=layout, series=series, t_from=t_from, t_to=t_to, title=title
+    ) as plot:
+        return plot.save(out_png)
 
 
 __all__ = [
-    "AUTO_LAYOUTS",
-    "LAYOUTS",
+    "LAYOUT_SUFFIX",
+    "PORTS_RECORD_PREFIX",
+    "SHIPPED_LAYOUT_DIR",
+    "Layout",
     "Line",
     "Panel",
     "PanelResult",
@@ -724,8 +802,11 @@ __all__ = [
     "PlotDependencyError",
     "Series",
     "build_plot",
-    "main_plot",
+    "layout_for_config",
+    "load_layout",
+    "parse_layout",
     "parse_ref",
+    "parse_series",
     "plot_run",
-    "resolve_spec",
+    "resolve_layout",
 ]
