@@ -46,3 +46,21 @@ def test_missing_log_is_one_line(capsys: pytest.CaptureFixture[str], tmp_path: P
     assert main(["log", "info", str(tmp_path / "nope.mcap")]) == 2
     err = capsys.readouterr().err.strip()
     assert err.count("\n") == 0 and "nope.mcap" in err
+
+
+def test_version_prints_rig_python_can_and_cantools(capsys: pytest.CaptureFixture[str]) -> None:
+    import can
+    import cantools
+
+    import rig
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["--version"])
+    assert exit_.value.code in (0, None)
+    out = capsys.readouterr()
+    assert out.err == ""
+    assert out.out.splitlines() == [
+        f"rig (hil-rig) {rig.__version__}",
+        f"python-can {can.__version__}",
+        f"cantools {cantools.__version__}",
+    ]

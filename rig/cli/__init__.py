@@ -4,7 +4,8 @@
     rig dbc check FILE ...
     rig log info FILE
     rig log export FILE --format csv|candump|asc [-o OUT] [--message NAME ...]
-    rig plot FILE [-o OUT.png] [--layout NAME] [--signal M.S ...] [--node n.port ...] [--from S] [--to S]
+    rig plot FILE [-o OUT.png] [--layout FILE|NAME] [--signal M.S ...] [--node n.port ...] [--from S] [--to S]
+    rig --version
 
 Every error the rig raises on purpose is printed as one line ``rig: error: ...`` with exit code 2;
 a run that fails (a node raised, a thread died) exits 1 after its log has been closed.
@@ -23,8 +24,37 @@ from rig.errors import RigError, RunError
 COMMANDS = ("run", "dbc", "log", "plot")
 
 
+def version_text() -> str:
+    """The rig's version and those of the CAN libraries it runs on, one line each."""
+    import can
+    import cantools
+
+    import rig
+
+    return f"rig (hil-rig) {rig.__version__}\npython-can {can.__version__}\ncantools {cantools.__version__}"
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: print :func:`version_text` and exit 0 (the CAN libraries imported only then;
+    argparse's own version action would re-wrap the lines)."""
+
+    def __init__(self, option_strings: Sequence[str], dest: str = argparse.SUPPRESS, help: str | None = None) -> None:
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, help=help)
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: str | Sequence[object] | None,
+        option_string: str | None = None,
+    ) -> None:
+        print(version_text())
+        parser.exit()
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="rig", description="HIL rig controller: CAN (DBC), real-time loop, MCAP logs.")
+    p.add_argument("--version", action=_VersionAction, help="print the versions of the rig, python-can and cantools")
     sub = p.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(f"rig.cli.{name}").add_subparser(sub)
