@@ -52,7 +52,10 @@ class McapReader(MessageReader):
         frames = self._frames
         if frames is None:
             return
-        yield from frames
+        # a for loop, not ``yield from``: dropping this iterator early must leave the
+        # frames open for the next iter(reader) (stop() closes them)
+        for message in frames:  # noqa: UP028
+            yield message
         self._frames = None  # read to the end: the file is closed, report once
         for problem in self.problems:
             _logger.warning("%s", problem)

@@ -52,7 +52,6 @@ from rig.errors import LogError
 from rig.log.reader import (
     LoggedFrame,
     Problems,
-    iter_frames,
     iter_logged_frames,
     iter_messages,
     read_channels,
@@ -225,6 +224,35 @@ def _export_wide_dir(
     return rows
 
 
+def _frames(
+    path: PathLike, messages: Iterable[str] | None, problems: Problems
+) -> Iterator[LoggedFrame]:
+    """The frames of the selected messages (all when None), read lazily; a selected
+    message without any frame is reported after the last one (LogError or ``problems``).
+    A missing or non-MCAP log raises here, before any output is created."""
+    wanted = None if messages is None else list(dict.fromkeys(messages))
+    frames = iter_logged_frames(path, messages=wanted, problems=problems)
+    return frames if wanted is None else _checked(path, frames, wanted, problems)
+
+
+def _checked(
+    path: PathLike, frames: Iterator[LoggedFrame], wanted: list[str], problems: Problems
+) -> Iterator[LoggedFrame]:
+    seen: set[str] = set()
+    for frame in frames:
+        seen.add(frame.message)
+        yield frame
+    missing = [name for name in wanted if name not in seen]
+    if missing:
+        text = (
+            f"{path}: no frames of message(s) {', '.join(map(repr, missing))} in the log "
+            "(frames carry the DBC message name the rig logged with them)"
+        )
+        if problems is None:
+            raise LogError(text)
+        problems.append(text)
+
+
 def candump_line(frame: LoggedFrame) -> str:
     """One ``candump -L`` line (without newline) for a logged frame."""
     t = frame.log_time_ns
@@ -257,7 +285,7 @@ def export_candump(
     problems: Problems = None,
 ) -> int:
     """Write rx and tx frames in ``candump -L`` format, time ordered; returns frames."""
-    frames = iter_logged_frames(path, messages=messages, problems=problems)
+    frames = _frames(path, messages, problems)
     n = 0
     with _text_out(out) as f:
         for frame in frames:
@@ -276,10 +304,10 @@ def export_asc(
     """Write rx and tx frames as a Vector ASC log (python-can ASCWriter); returns frames."""
     import can
 
-    frames = iter_frames(path, messages=messages, problems=problems)
+    frames = _frames(path, messages, problems)
     first = next(frames, None)
 
-    start = datetime.fromtimestamp(first.timestamp) if first is not None else datetime.now()
+    start = datetime.fromtimestamp(first.log_time_ns / 1e9) if first is not None else datetime.now()
 
     class _RunASCWriter(can.ASCWriter):
         """ASCWriter whose ``date`` line is the run start, not the export time."""
@@ -292,8 +320,8 @@ def export_asc(
     with _text_out(out) as f:
         writer = _RunASCWriter(f)
         try:
-            for message in itertools.chain([] if first is None else [first], frames):
-                writer.on_message_received(message)
+            for frame in itertools.chain([] if first is None else [first], frames):
+                writer.on_message_received(frame.to_can_message())
                 n += 1
         finally:
             if not f.closed:
