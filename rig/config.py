@@ -19,12 +19,18 @@ Example (``configs/emfs_fuel.yaml``)::
         inputs:  {command_v: DECU_FuelCmd.FuelMeterCmd}
         outputs: {flow_pph: EMFS_Fuel.FuelFlow}
 
-Faults (bench fault injection) act on messages this process sends, between ``from_s`` and
-``to_s``: ``drop`` (not sent), ``corrupt_crc`` (sent with a wrong E2E CRC), ``set`` (a signal
-forced to ``value``)::
+Faults (bench fault injection, :mod:`rig.faults`) act between ``from_s`` and ``to_s`` on messages
+this process sends, or on frames from outside crossing a gateway role: ``drop``, ``delay`` (``ms``),
+``repeat`` (``count``), ``corrupt_crc``, ``counter_freeze``/``counter_skip`` (``by``)/``counter_repeat``,
+``set`` (``signal``, ``value``), ``ramp`` (``signal``, ``to``, ``over_s``), ``stuck``, ``offset``,
+``scale`` (``factor``), ``noise`` (``sigma``, ``seed``), ``silent`` (``message`` or ``sender``)::
 
     faults:
       - {message: EMFS_Actuators, action: drop, from_s: 3.0}
+      - {message: EMFS_Fuel, action: offset, signal: FuelFlow, offset: 25, from_s: 5, to_s: 6}
+
+A role may ``observe: true`` (decode every message of the DBCs, not only the bound ones) or be a
+``gateway: <bus spec>``: it forwards every frame between its ``bus`` and that bus, with no nodes.
 
 Ports bind to ``Message.Signal``. Inputs may also read a message's reception status:
 ``Message.$valid`` (1 while it arrives in time with a good E2E check), ``Message.$timeout``
@@ -46,6 +52,7 @@ from typing import Any
 
 from rig.clock import WAIT_MODES, WaitMode
 from rig.errors import ConfigError
+from rig.faults import FAULT_KINDS, Fault, make_fault
 from rig.model import read_yaml
 
 STATUS_SIGNALS = ("$valid", "$timeout", "$e2e")
@@ -81,21 +88,26 @@ class RoleConfig:
     nodes: list[str]
     rest_bus: dict[str, dict[str, float | int | str]]
     bus: str | dict[str, Any] | None = None
-
-
-FAULT_ACTIONS = ("drop", "corrupt_crc", "set")
+    observe: bool = False  # receive and decode every message of the DBCs, not only the bound ones
+    gateway: str | dict[str, Any] | None = None  # the other bus of a gateway role
 
 
 @dataclass(frozen=True)
 class FaultConfig:
-    """A scripted fault on a message this process transmits (bench fault injection)."""
+    """A fault of the config's ``faults:`` list with its fixed window [ns of schedule time]."""
 
-    message: str
-    action: str  # drop: not sent; corrupt_crc: sent with a wrong E2E CRC; set: a signal forced to value
+    fault: Fault
     from_ns: int
     to_ns: int | None
-    signal: str | None = None
-    value: float | None = None
+    where: str
+
+    @property
+    def message(self) -> str | None:
+        return self.fault.message
+
+    @property
+    def action(self) -> str:
+        return self.fault.KIND
 
 
 @dataclass
@@ -264,8 +276,8 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
         rw = f"{w}: roles.{rname}"
         if isinstance(rd, list):
             rd = {"nodes": rd}
-        _expect(isinstance(rd, Mapping), rw, "must be a mapping {nodes, rest_bus, bus} or a node list.")
-        _unknown(rd, {"nodes", "rest_bus", "bus"}, rw)
+        _expect(isinstance(rd, Mapping), rw, "must be a mapping {nodes, rest_bus, bus, observe, gateway} or a node list.")
+        _unknown(rd, {"nodes", "rest_bus", "bus", "observe", "gateway"}, rw)
         rnodes = rd.get("nodes", []) or []
         _expect(isinstance(rnodes, list), f"{rw}.nodes", "must be a list of node names.")
         for n in rnodes:
@@ -281,29 +293,32 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
             rest_bus[str(msg)] = {str(k): v for k, v in sigs.items()}
         rbus = rd.get("bus")
         _expect(rbus is None or isinstance(rbus, str | Mapping), f"{rw}.bus", "must be a bus spec string or mapping.")
-        roles[str(rname)] = RoleConfig(str(rname), [str(n) for n in rnodes], rest_bus, rbus)
+        observe = rd.get("observe", False)
+        _expect(isinstance(observe, bool), f"{rw}.observe", f"must be true or false, but got {observe!r}.")
+        gateway = rd.get("gateway")
+        _expect(gateway is None or isinstance(gateway, str | Mapping), f"{rw}.gateway",
+                "must be the bus spec (string or mapping) of the gateway's other side.")
+        _expect(gateway is None or not rnodes, f"{rw}.gateway", "a gateway role forwards frames; it runs no nodes.")
+        _expect(gateway is None or not rest, f"{rw}.gateway", "a gateway role forwards frames; it has no rest bus.")
+        roles[str(rname)] = RoleConfig(str(rname), [str(n) for n in rnodes], rest_bus, rbus, observe,
+                                       gateway if gateway is None or isinstance(gateway, str) else dict(gateway))
     orphans = [n for n in nodes if n not in owner]
     _expect(not orphans, f"{w}: roles", f'node "{orphans[0] if orphans else ""}" is in no role.')
 
     faults_doc = doc.get("faults", []) or []
-    _expect(isinstance(faults_doc, list), f"{w}: faults", "must be a list of {message, action, from_s, to_s}.")
+    _expect(isinstance(faults_doc, list), f"{w}: faults", "must be a list of {message, action, from_s, to_s, ...}.")
     faults: list[FaultConfig] = []
     for i, fd in enumerate(faults_doc):
         fw = f"{w}: faults[{i}]"
-        _expect(isinstance(fd, Mapping), fw, "must be a mapping {message, action, from_s, to_s, signal, value}.")
-        _unknown(fd, {"message", "action", "from_s", "to_s", "signal", "value"}, fw)
-        _expect(isinstance(fd.get("message"), str), f"{fw}.message", "must name a message.")
+        _expect(isinstance(fd, Mapping), fw, "must be a mapping {message, action, from_s, to_s, <parameters>}.")
         action = fd.get("action")
-        _expect(action in FAULT_ACTIONS, f"{fw}.action", f'must be one of {", ".join(FAULT_ACTIONS)}, but got "{action}".')
+        _expect(action in FAULT_KINDS, f"{fw}.action", f'must be one of {", ".join(FAULT_KINDS)}, but got "{action}".')
         from_ns = round(_number(fd, "from_s", fw, 0.0, minimum=0.0) * 1e9)
         to_ns = None if fd.get("to_s") is None else round(_number(fd, "to_s", fw, 0.0, minimum=0.0) * 1e9)
-        if action == "set":
-            _expect(isinstance(fd.get("signal"), str), f"{fw}.signal", 'a "set" fault names the signal it forces.')
-            value = _number(fd, "value", fw, 0.0, minimum=-math.inf)
-        else:
-            value = None
-        faults.append(FaultConfig(str(fd["message"]), str(action), from_ns, to_ns,
-                                  str(fd["signal"]) if fd.get("signal") is not None else None, value))
+        _expect(to_ns is None or to_ns > from_ns, f"{fw}.to_s",
+                f"expected a value greater than from_s {from_ns / 1e9:g}, but got {(to_ns or 0) / 1e9:g}.")
+        params = {str(k): v for k, v in fd.items() if k not in ("action", "from_s", "to_s")}
+        faults.append(FaultConfig(make_fault(str(action), params, fw), from_ns, to_ns, fw))
 
     return RigConfig(
         path=path, text=text, name=name, description=str(doc.get("description", "")),

@@ -1,36 +1,44 @@
-"""The real-time loop: RX -> nodes -> TX -> log, on an injected clock.
+"""The real-time loop: RX -> nodes -> hooks -> TX -> sinks, on an injected clock, running a plan.
 
-A process runs one or several *roles*. Each role is one endpoint on the bus (its own bus handle),
-with its nodes, the messages it transmits (bound node outputs and rest-bus messages) and the
-messages it expects from outside. Two roles in one process still talk only through CAN frames,
-so a software-in-the-loop run sees exactly what a real ECU would see: quantisation, cycle times,
-E2E and timeouts.
+A process runs one or several *roles* of a :class:`rig.binding.RunPlan`. Each role is one endpoint
+on the bus (its own bus handle), with its nodes, the messages it transmits (bound node outputs and
+rest-bus messages) and the messages it expects from outside. Two roles in one process still talk
+only through CAN frames, so a software-in-the-loop run sees exactly what a real ECU would see:
+quantisation, cycle times, E2E and timeouts. A gateway role forwards every frame between two buses.
 
 Each base cycle ``k`` (period ``P``), at the deadline ``t0 + k P``:
 
 1. every role drains its bus: frames are restamped with the clock, E2E-checked, decoded into the
-   role's signal store, logged; RX timeouts are evaluated;
+   role's signal store and given to the sinks; RX timeouts are evaluated; gateways forward;
 2. the nodes that are due (``k`` a multiple of their period / ``P``) copy their inputs from the
    store, ``step(t, dt)``, and copy their outputs into the messages they feed;
-3. the messages that are due by their cycle time are encoded (E2E counter and CRC) and sent;
-4. node values and statistics are logged at their own rates.
+3. the per-cycle hooks see a read-only :class:`rig.view.RigView` (and may stop the run or inject
+   faults);
+4. the messages that are due by their cycle time are encoded (E2E counter and CRC), with the
+   active faults applied, and sent;
+5. node values and statistics go to the sinks at their own rates.
+
+The loop can be driven: :meth:`Rig.run` (to an absolute time or for a duration) continues where
+the last call stopped (cycle index and t0 kept), :meth:`Rig.step` runs ``n`` cycles,
+:meth:`Rig.cycles` yields the view after each cycle, :meth:`Rig.stop` ends a run from a hook.
 
 The loop is single-threaded on purpose: a second Python thread would hold the GIL for up to the
 interpreter's switch interval (5 ms) and ruin the cycle timing. Exceptions raised in any other
 thread (python-can notifiers, user code) are captured with ``threading.excepthook`` and stop
-the run from the main thread. SIGINT (Ctrl-C) sets a flag; the loop ends the cycle, closes the
-log and returns normally, so the MCAP file is always complete.
+the run from the loop's thread. SIGINT (Ctrl-C) sets a flag; the loop ends the cycle and returns
+with ``stopped_by: SIGINT``; the sinks are closed by :meth:`Rig.close`, so the MCAP file is always
+complete and says why the run ended.
 """
 
 from __future__ import annotations
 
-import json
+import heapq
 import math
 import signal
 import threading
 import time
 from array import array
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
@@ -39,22 +47,32 @@ from typing import Any
 
 import can
 
+from rig.binding import (
+    NodePlan,
+    RolePlan,
+    RunPlan,
+    TxPlan,
+    check_fault,
+    plan_run,
+    signal_range,
+)
 from rig.bus import RigBus, filters_for, open_bus
 from rig.clock import Clock, make_clock
-from rig.codec import CompiledDatabase, CompiledMessage, compile_database
-from rig.config import NodeConfig, RigConfig, SignalRef
-from rig.dbc import load_dbc
-from rig.e2e import E2EReceiver, E2EStatus, E2ETransmitter, e2e_spec
-from rig.errors import CodecError, ConfigError, RigError, RunError
-from rig.log.writer import RunLogWriter
+from rig.codec import CompiledMessage
+from rig.config import RigConfig
+from rig.e2e import E2EReceiver, E2ESpec, E2EStatus, E2ETransmitter
+from rig.errors import CodecError, ConfigError, LogError, RigError, RunError
+from rig.faults import Fault, FaultHandle, apply_counter, apply_frames, apply_values
 from rig.model import Model
-from rig.registry import resolve_model
+from rig.sinks import LOG_CHUNK_SIZE, McapSink, NodeInfo, PortInfo, RunInfo, Sink
+from rig.view import NodeView, RigView
 
-LOG_CHUNK_SIZE = 128 * 1024
+__all__ = ["E2E_CODE", "LOG_CHUNK_SIZE", "Rig", "RunResult", "RunStats", "initial_value", "percentiles_us"]
+
 _E2E_GOOD = (E2EStatus.OK, E2EStatus.INITIAL)
 #: ``Message.$e2e`` as nodes read it: the status's position in :class:`rig.e2e.E2EStatus`.
 E2E_CODE: dict[E2EStatus, float] = {s: float(i) for i, s in enumerate(E2EStatus)}
-
+_NEVER = 1 << 62
 
 def percentiles_us(values: Iterable[int]) -> dict[str, float]:
     """p50 / p99 / p99.9 / max of ns samples, in µs (nearest-rank)."""
@@ -83,6 +101,7 @@ class RunStats:
     frames_in: int = 0
     frames_in_local: int = 0  # of frames_in: sent by another role of this process (logged once, at TX)
     frames_out: int = 0
+    frames_forwarded: int = 0  # by gateway roles
     frames_unknown: int = 0
     frames_ignored: int = 0
     error_frames: int = 0
@@ -109,6 +128,7 @@ class RunStats:
             "frames_in": self.frames_in,
             "frames_in_local": self.frames_in_local,
             "frames_out": self.frames_out,
+            "frames_forwarded": self.frames_forwarded,
             "frames_unknown": self.frames_unknown,
             "frames_ignored": self.frames_ignored,
             "error_frames": self.error_frames,
@@ -129,7 +149,7 @@ class RunStats:
             f"exec us      p50 {ex['p50']:8.1f}  p99 {ex['p99']:8.1f}  p99.9 {ex['p99.9']:8.1f}  max {ex['max']:8.1f}"
             f"   overruns: {s['overruns']}",
             f"frames in {s['frames_in']} (from roles of this process {s['frames_in_local']}, not used here {s['frames_ignored']}, not in the DBC {s['frames_unknown']})"
-            f"  out {s['frames_out']}  error frames "
+            f"  out {s['frames_out']}" + (f"  forwarded {s['frames_forwarded']}" if s['frames_forwarded'] else "") + "  error frames "
             f"{s['error_frames']}  decode errors {s['decode_errors']}  E2E errors {s['e2e_errors'] or 0}  "
             f"timeouts {s['timeouts']}",
         ]
@@ -139,7 +159,7 @@ class RunStats:
 class _Lazy:
     """``schedule[k]`` computed on demand."""
 
-    def __init__(self, fn: Any) -> None:
+    def __init__(self, fn: Callable[[int], Any]) -> None:
         self.fn = fn
 
     def __getitem__(self, k: int) -> Any:
@@ -147,50 +167,62 @@ class _Lazy:
 
 
 class _Rx:
-    """A message this role receives from the bus."""
+    """A message this role receives from the bus (its live store: signals and statuses)."""
 
-    __slots__ = ("e2e", "last_ns", "local", "msg", "timed_out", "timeout_ns", "values")
+    __slots__ = ("e2e", "last_ns", "local", "msg", "observed", "timed_out", "timeout_ns", "values")
 
-    def __init__(self, msg: CompiledMessage, e2e: E2EReceiver | None, timeout_ns: int, values: dict[str, Any]) -> None:
+    def __init__(self, msg: CompiledMessage, e2e: E2EReceiver | None, timeout_ns: int, values: dict[str, Any],
+                 local: bool, observed: bool) -> None:
         self.msg = msg
         self.e2e = e2e
         self.timeout_ns = timeout_ns
         self.values = values
         self.last_ns = 0
         self.timed_out = False
-        self.local = False  # also transmitted by a role of this process: its signals are logged at TX
+        self.local = local  # also transmitted by a role of this process: its signals are logged at TX
+        self.observed = observed  # read by no port: timeouts are shown, not counted or logged
 
 
 class _Tx:
-    """A message this role transmits."""
+    """A message this role transmits: values written by nodes, the last sent values, faults."""
 
-    __slots__ = ("e2e", "every", "faults", "msg", "values")
+    __slots__ = ("e2e", "every", "faults", "msg", "name", "plan", "ranges", "sent", "values")
 
-    def __init__(self, msg: CompiledMessage, e2e: E2ETransmitter | None, every: int, values: dict[str, Any]) -> None:
+    def __init__(self, plan: TxPlan) -> None:
+        msg = plan.message
+        self.plan = plan
         self.msg = msg
-        self.e2e = e2e
-        self.every = every
-        self.values = values
-        self.faults: list[list[Any]] = []  # [FaultConfig, announced]
+        self.name = str(msg.name)
+        self.e2e = E2ETransmitter(msg, plan.e2e) if plan.e2e is not None else None
+        self.every = plan.every
+        self.values: dict[str, Any] = dict(plan.initial)
+        # as decoded from the last frame sent (what a receiver sees); statuses for the view
+        self.sent: dict[str, Any] = {**plan.initial, "$valid": 0.0, "$timeout": 0.0,
+                                     "$e2e": E2E_CODE[E2EStatus.INITIAL]}
+        self.faults: list[FaultHandle] = []
+        self.ranges = {s.name: signal_range(plan.db_message, s.name) for s in plan.db_message.signals}
 
 
 class _Node:
     __slots__ = ("dt", "every", "inputs", "log_every", "model", "name", "outputs")
 
-    def __init__(self, name: str, model: Model, every: int, dt: float, log_every: int) -> None:
-        self.name = name
+    def __init__(self, plan: NodePlan, model: Model) -> None:
+        self.name = plan.name
         self.model = model
-        self.every = every
-        self.dt = dt
-        self.log_every = log_every
+        self.every = plan.every
+        self.dt = plan.dt_s
+        self.log_every = plan.log_every
         self.inputs: list[tuple[str, dict[str, Any], str]] = []
         self.outputs: list[tuple[str, dict[str, Any], str, float, float]] = []
 
 
 class _Role:
-    def __init__(self, name: str, bus: RigBus) -> None:
-        self.name = name
+    def __init__(self, plan: RolePlan, bus: RigBus) -> None:
+        self.name = plan.name
+        self.plan = plan
         self.bus = bus
+        self.gateway: RigBus | None = None
+        self.gw_faults: dict[tuple[int, bool], list[FaultHandle]] = {}
         self.nodes: list[_Node] = []
         self.tx: list[_Tx] = []
         self.rx: dict[tuple[int, bool], _Rx] = {}
@@ -200,299 +232,346 @@ class _Role:
         self.timeouts_after_ns = -1
 
 
+@dataclass(order=True)
+class _Delayed:
+    """A frame held back by a delay fault until ``due_ns`` (schedule time)."""
+
+    due_ns: int
+    seq: int
+    role: _Role = field(compare=False)
+    bus: RigBus = field(compare=False)
+    frame: can.Message = field(compare=False)
+    message: str = field(compare=False)
+    decoded: Mapping[str, Any] | None = field(compare=False)
+
+
 @dataclass
 class RunResult:
+    """What :meth:`Rig.run` returns: the statistics so far, the log path, the nodes' models."""
+
     stats: RunStats
     log_path: Path | None
     nodes: dict[str, Model]
 
 
 def initial_value(sig: Any) -> float | int:
-    """Physical start value of a cantools signal: GenSigStartValue, else 0 clamped into range."""
-    init = getattr(sig, "initial", None)
-    if isinstance(init, int | float) and not isinstance(init, bool):
-        value: float | int = init
-    else:
-        value = 0
-    lo, hi = sig.minimum, sig.maximum
-    if lo is not None and value < lo:
-        value = lo
-    if hi is not None and value > hi:
-        value = hi
-    return value
+    """Physical start value of a cantools signal (see :func:`rig.binding.initial_value`)."""
+    from rig.binding import initial_value as _iv
+
+    return _iv(sig)
+
+
+Hook = Callable[[RigView], None]
 
 
 class Rig:
-    """A built run: databases compiled, buses open, nodes instantiated, ports bound.
+    """A built run: buses open, nodes instantiated, ports bound, sinks started; then driven.
 
-    Use as a context manager; ``close()`` is safe twice::
+    Use as a context manager; ``close()`` (safe twice) ends the run in the sinks and closes them::
 
         with Rig(load_config("configs/emfs_fuel.yaml")) as rig:
             result = rig.run()
+
+    ``config`` is a :class:`RigConfig` (bound here with ``roles``, ``bus``, ``observe``) or an
+    already built :class:`RunPlan`. ``clock`` injects a clock (default: the plan's). ``log_path``:
+    True for the config's ``log.path``, a path, or False/None for no MCAP file. ``sinks`` are more
+    output sinks (:class:`rig.sinks.Sink`).
     """
 
     def __init__(
         self,
-        config: RigConfig,
+        config: RigConfig | RunPlan,
         *,
-        roles: list[str] | None = None,
+        roles: Sequence[str] | None = None,
         clock: Clock | None = None,
         bus: str | Mapping[str, Any] | None = None,
         log_path: str | Path | bool | None = True,
+        sinks: Iterable[Sink] = (),
+        observe: bool = False,
     ) -> None:
-        self.config = config
+        plan = config if isinstance(config, RunPlan) else plan_run(config, roles=roles, bus=bus, observe=observe)
+        self.plan = plan
+        self.config = plan.config
         self._closed = False
         self._roles: list[_Role] = []
-        self._log: RunLogWriter | None = None
+        self.sinks: list[Sink] = []
         self.log_path: Path | None = None
-        self.clock = clock or make_clock(config.clock, mode=config.wait_mode, spin_margin_ns=config.spin_margin_ns)
-        wanted = roles or list(config.roles)
-        for r in wanted:
-            if r not in config.roles:
-                raise ConfigError(f'{config.path}: unknown role "{r}" (defined: {", ".join(config.roles)}).')
-        self.role_names = wanted
-        self._load_databases()
+        self.clock = clock or make_clock(plan.clock.kind, mode=plan.clock.mode, spin_margin_ns=plan.clock.spin_margin_ns)
+        self.role_names = plan.role_names
+        self.messages: dict[str, CompiledMessage] = dict(plan.messages)
+        self._hooks: list[Hook] = []
+        self._stop_reason: str | None = None
+        self._delayed: list[_Delayed] = []
+        self._delayed_seq = 0
+        self._k = 0  # the next cycle's index
+        self._t0: int | None = None
+        self._epoch0 = 0
+        self._log_ns = 0
+        self._wall_ns = 0
+        self._ended = False
+        self.stats = RunStats(period_ns=plan.period_ns, clock="virtual" if self.clock.is_virtual else "wall")
+        self.stats.e2e = {s.name: 0 for s in E2EStatus}
         try:
-            self._build(wanted, bus)
-            self._open_log(log_path)
+            self._build()
+            self._open_sinks(log_path, sinks)
+            self.view = self._make_view()
+            for fc in plan.faults:
+                self.inject(fc.fault, at_ns=fc.from_ns, until_ns=fc.to_ns, where=fc.where)
         except BaseException:
             self.close()
             raise
 
     # ------------------------------------------------------------------ build
-    def _load_databases(self) -> None:
-        self.databases: list[tuple[Path, CompiledDatabase, Any]] = []
-        self.messages: dict[str, CompiledMessage] = {}
-        self._db_messages: dict[str, Any] = {}
-        for path in self.config.dbc_paths:
-            db = load_dbc(path)
-            compiled = compile_database(db, name=path.name)
-            self.databases.append((path, compiled, db))
-            for cm in compiled.messages:
-                if cm.name in self.messages:
-                    raise ConfigError(f'{self.config.path}: message "{cm.name}" is defined in more than one DBC ({path}).')
-                self.messages[cm.name] = cm
-                self._db_messages[cm.name] = db.get_message_by_name(cm.name)
-
-    def _message(self, ref: SignalRef | str, where: str) -> CompiledMessage:
-        name = ref.message if isinstance(ref, SignalRef) else ref
-        msg = self.messages.get(name)
-        if msg is None:
-            raise ConfigError(f'{where}: unknown message "{name}" (DBC: {", ".join(p.name for p, _, _ in self.databases)}).')
-        return msg
-
-    def _check_signal(self, msg: CompiledMessage, signal_name: str, where: str) -> None:
-        if signal_name not in msg.signal_names:
-            raise ConfigError(
-                f'{where}: unknown signal "{signal_name}" in message "{msg.name}" (signals: {", ".join(msg.signal_names)}).'
-            )
-
-    def _default_values(self, msg: CompiledMessage) -> dict[str, Any]:
-        dbm = self._db_messages[msg.name]
-        return {s.name: initial_value(s) for s in dbm.signals}
-
-    def _instantiate(self, nc: NodeConfig) -> Model:
-        where = self.config.where("nodes", nc.name)
-        cls = resolve_model(nc.model, f"{where}.model")
+    def _instantiate(self, np_: NodePlan) -> Model:
+        where = self.config.where("nodes", np_.name)
         try:
-            model = cls(nc.params)
+            model = np_.model_class(np_.params)
         except RigError:
             raise
         except Exception as exc:  # a model's own constructor failing: name it, one line
-            raise ConfigError(f"{where}: model {nc.model} failed to start: {type(exc).__name__}: {exc}") from exc
-        if not isinstance(model, Model):
-            raise ConfigError(f"{where}.model: {nc.model} is not a rig.model.Model.")
-        for kind, ports, declared in (("inputs", nc.inputs, model.INPUTS), ("outputs", nc.outputs, model.OUTPUTS)):
-            for port in ports:
-                if port not in declared:
-                    raise ConfigError(
-                        f'{where}.{kind}: model {nc.model} has no {kind[:-1]} "{port}" (has: {", ".join(declared) or "none"}).'
-                    )
+            raise ConfigError(f"{where}: model {np_.model} failed to start: {type(exc).__name__}: {exc}") from exc
         return model
 
-    def _build(self, wanted: list[str], bus_override: str | Mapping[str, Any] | None) -> None:
-        cfg = self.config
-        period = cfg.period_ns
-        tx_owner: dict[str, str] = {}
-        # Which role transmits which message (outputs + rest bus), over ALL roles of the config:
-        # a message another role sends is expected from outside when that role is not run here.
-        for rname, rc in cfg.roles.items():
-            for nname in rc.nodes:
-                for port, ref in cfg.nodes[nname].outputs.items():
-                    where = cfg.where("nodes", nname, "outputs", port)
-                    msg = self._message(ref, where)
-                    self._check_signal(msg, ref.signal, where)
-                    prev = tx_owner.setdefault(msg.name, rname)
-                    if prev != rname:
-                        raise ConfigError(f'{where}: message "{msg.name}" is already sent by role "{prev}".')
-            for mname, sigs in rc.rest_bus.items():
-                where = cfg.where("roles", rname, "rest_bus", mname)
-                msg = self._message(mname, where)
-                for s in sigs:
-                    self._check_signal(msg, s, where)
-                prev = tx_owner.setdefault(msg.name, rname)
-                if prev != rname:
-                    raise ConfigError(f'{where}: message "{msg.name}" is already sent by role "{prev}".')
-        local_tx = {m for m, r in tx_owner.items() if r in wanted}
-
-        for rname in wanted:
-            rc = cfg.roles[rname]
-            spec = bus_override if bus_override is not None else (rc.bus if rc.bus is not None else cfg.bus)
-            role = _Role(rname, open_bus(spec))
+    def _build(self) -> None:
+        plan = self.plan
+        for rp in plan.roles:
+            role = _Role(rp, open_bus(rp.bus))
             self._roles.append(role)
+            if rp.gateway is not None:
+                role.gateway = open_bus(rp.gateway)
             tx_by_name: dict[str, _Tx] = {}
-
-            def tx_for(msg: CompiledMessage, where: str, role: _Role = role, tx_by_name: dict[str, _Tx] = tx_by_name) -> _Tx:
-                tx = tx_by_name.get(msg.name)
-                if tx is None:
-                    cycle = msg.cycle_time_ms
-                    if not cycle:
-                        raise ConfigError(f'{where}: message "{msg.name}" has no GenMsgCycleTime; the rig cannot schedule it.')
-                    cycle_ns = int(cycle) * 1_000_000
-                    if cycle_ns % period:
-                        raise ConfigError(
-                            f'{where}: cycle time {cycle} ms of message "{msg.name}" is not a multiple of the base period {period // 1000} us.'
-                        )
-                    spec_ = e2e_spec(msg, self._db_messages[msg.name])
-                    tx = _Tx(msg, E2ETransmitter(msg, spec_) if spec_ else None, cycle_ns // period, self._default_values(msg))
-                    tx_by_name[msg.name] = tx
-                    role.tx.append(tx)
-                    role.own_ids.add((msg.frame_id, msg.is_extended_frame))
-                return tx
-
-            def rx_for(msg: CompiledMessage, where: str, role: _Role = role) -> _Rx:
-                key = (msg.frame_id, msg.is_extended_frame)
-                rx = role.rx.get(key)
-                if rx is None:
-                    timeout = cfg.rx_timeouts_ns.get(msg.name)
-                    if timeout is None:
-                        timeout = int(cfg.rx_timeout_factor * (msg.cycle_time_ms or 0) * 1_000_000)
-                    spec_ = e2e_spec(msg, self._db_messages[msg.name])
-                    values = self._default_values(msg)
-                    values.update({"$valid": 0.0, "$timeout": 0.0, "$e2e": E2E_CODE[E2EStatus.INITIAL]})
-                    rx = _Rx(msg, E2EReceiver(msg, spec_) if spec_ else None, timeout, values)
-                    rx.local = msg.name in local_tx
-                    role.rx[key] = rx
-                return rx
-
-            for mname, sigs in rc.rest_bus.items():
-                tx = tx_for(self.messages[mname], cfg.where("roles", rname, "rest_bus", mname))
-                tx.values.update(sigs)
-
-            for nname in rc.nodes:
-                nc = cfg.nodes[nname]
-                model = self._instantiate(nc)
-                every = nc.period_ns // period
-                log_every = max(1, cfg.log.nodes_every_ns // nc.period_ns) if cfg.log.nodes_every_ns else 0
-                node = _Node(nname, model, every, nc.period_ns / 1e9, log_every)
-                for port, ref in nc.outputs.items():
-                    where = cfg.where("nodes", nname, "outputs", port)
-                    msg = self._message(ref, where)
-                    tx = tx_for(msg, where)
-                    sig = self._db_messages[msg.name].get_signal_by_name(ref.signal)
-                    lo = -math.inf if sig.minimum is None else float(sig.minimum)
-                    hi = math.inf if sig.maximum is None else float(sig.maximum)
-                    node.outputs.append((port, tx.values, ref.signal, lo, hi))
+            for tp in rp.tx:
+                tx = _Tx(tp)
+                tx_by_name[tx.name] = tx
+                role.tx.append(tx)
+                role.own_ids.add((tp.message.frame_id, tp.message.is_extended_frame))
+            rx_by_name: dict[str, _Rx] = {}
+            for xp in rp.rx:
+                values = dict(xp.initial)
+                values.update({"$valid": 0.0, "$timeout": 0.0, "$e2e": E2E_CODE[E2EStatus.INITIAL]})
+                rx = _Rx(xp.message, E2EReceiver(xp.message, xp.e2e) if xp.e2e else None, xp.timeout_ns, values,
+                         xp.local, xp.observed)
+                role.rx[(xp.message.frame_id, xp.message.is_extended_frame)] = rx
+                rx_by_name[xp.name] = rx
+            for np_ in rp.nodes:
+                node = _Node(np_, self._instantiate(np_))
                 role.nodes.append(node)
-
-            # inputs after all outputs of this role are known (a node may read a sibling's output)
-            for node in role.nodes:
-                nc = cfg.nodes[node.name]
-                for port, ref in nc.inputs.items():
-                    where = cfg.where("nodes", node.name, "inputs", port)
-                    msg = self._message(ref, where)
-                    if not ref.is_status:
-                        self._check_signal(msg, ref.signal, where)
-                    if msg.name in tx_by_name and not ref.is_status:
-                        node.inputs.append((port, tx_by_name[msg.name].values, ref.signal))
-                    else:
-                        node.inputs.append((port, rx_for(msg, where).values, ref.signal))
-
-            for tx in role.tx:
-                for f in cfg.faults:
-                    if f.message == tx.msg.name:
-                        if f.signal is not None:
-                            self._check_signal(tx.msg, f.signal, cfg.where("faults", f.message))
-                        tx.faults.append([f, False])
-            if role.bus.kernel_filtering:  # below Python: frames this role does not read never arrive
+                for o in np_.outputs:
+                    node.outputs.append((o.port, tx_by_name[o.ref.message].values, o.ref.signal, o.minimum, o.maximum))
+                for i in np_.inputs:
+                    src = tx_by_name[i.ref.message].values if i.source == "tx" else rx_by_name[i.ref.message].values
+                    node.inputs.append((i.port, src, i.ref.signal))
+            if role.bus.kernel_filtering and role.gateway is None:  # below Python: unread frames never arrive
                 role.bus.set_filters(filters_for(role.rx.keys()))
-        self._tx_owner = tx_owner
-        self._local_tx_ids = {(self.messages[m].frame_id, self.messages[m].is_extended_frame) for m in local_tx}
+        local = plan.local_tx
+        self._local_tx_ids = {(plan.messages[m].frame_id, plan.messages[m].is_extended_frame) for m in local}
+        self._known = {(m.frame_id, m.is_extended_frame): m for m in plan.messages.values()}
+        self._e2e_specs: dict[str, E2ESpec | None] = {x.name: x.e2e for r in plan.roles for x in r.rx}
 
-    def _open_log(self, log_path: str | Path | bool | None) -> None:
+    def _open_sinks(self, log_path: str | Path | bool | None, extra: Iterable[Sink]) -> None:
         cfg = self.config
-        if log_path is False or log_path is None:
-            return
-        if log_path is True:
-            if cfg.log.path is None:
-                return
+        if log_path is True and cfg.log.path is not None:
             stamp = datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ") if not self.clock.is_virtual else "virtual"
             log_path = cfg.log.path.format(name=cfg.name, stamp=stamp, roles="+".join(self.role_names))
-        path = Path(log_path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        self.log_path = path
-        # 128 KiB chunks: closing one (compress + write) costs ~0.3 ms in the loop thread, against
-        # ~1.3 ms for 512 KiB, for a file only 2 % larger (bench/bench_log.py).
-        log = RunLogWriter(path, compression=cfg.log.compression, chunk_size=LOG_CHUNK_SIZE)
-        self._log = log
-        for dbc_path, _, _ in self.databases:
-            log.add_attachment(f"dbc/{dbc_path.name}", dbc_path.read_bytes(), media_type="application/x-dbc")
-        log.add_attachment(f"config/{cfg.path.name}", cfg.text.encode(), media_type="application/yaml")
+        if isinstance(log_path, str | Path):
+            path = Path(log_path)
+            try:
+                path.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise LogError(f"{cfg.path}: log: cannot create directory {path.parent}: {exc.strerror or exc}.") from None
+            self.sinks.append(McapSink(path, compression=cfg.log.compression, chunk_size=LOG_CHUNK_SIZE))
+            self.log_path = path
+        self.sinks.extend(extra)
+        info = self.run_info()
+        for s in self.sinks:
+            s.start(info)
+        self._bind_sinks()
+
+    def _bind_sinks(self) -> None:
+        self._s_frame = [s.frame for s in self.sinks]
+        self._s_signals = [s.signals for s in self.sinks]
+        self._s_node = [s.node for s in self.sinks]
+        self._s_stats = [s.stats for s in self.sinks]
+        self._s_event = [s.event for s in self.sinks]
+
+    def add_sink(self, sink: Sink) -> None:
+        """One more output sink (started now with :meth:`run_info`)."""
+        sink.start(self.run_info())
+        self.sinks.append(sink)
+        self._bind_sinks()
+
+    def run_info(self) -> RunInfo:
+        """What the run is, as sinks get it."""
         import cantools
 
         import rig
 
-        log.add_metadata("run", {
-            "name": cfg.name,
-            "config": str(cfg.path),
-            "roles": ",".join(self.role_names),
-            "clock": "virtual" if self.clock.is_virtual else "wall",
-            "period_ns": str(cfg.period_ns),
-            "rig_version": rig.__version__,
-            "python_can_version": can.__version__,
-            "cantools_version": cantools.__version__,
-        })
-        for rname, d in self.describe().items():
-            log.add_metadata(f"role/{rname}", {k: ",".join(v) for k, v in d.items()})
+        plan = self.plan
+        nodes = []
         for role in self._roles:
-            for node in role.nodes:
-                rows = node.model.params.table()
-                log.add_metadata(f"params/{node.name}", {k: f"{v} [{u}] ({s})" for k, v, u, s in rows})
+            for node, np_ in zip(role.nodes, role.plan.nodes, strict=True):
+                bound = {i.port: str(i.ref) for i in np_.inputs} | {o.port: str(o.ref) for o in np_.outputs}
+                inputs = np_.model_class.declared_ports(np_.params)[0]
+                ports = {p: PortInfo("input" if p in inputs else "output", port.unit, bound.get(p, ""))
+                         for p, port in np_.ports.items()}
+                nodes.append(NodeInfo(node.name, np_.model, tuple(node.model.params.table()), ports))
+        return RunInfo(
+            name=self.config.name,
+            config_path=self.config.path,
+            config_text=self.config.text,
+            roles=tuple(self.role_names),
+            clock="virtual" if self.clock.is_virtual else "wall",
+            period_ns=plan.period_ns,
+            versions={"rig": rig.__version__, "python_can": can.__version__, "cantools": cantools.__version__},
+            dbc_files={d.path.name: d.path.read_bytes() for d in plan.databases},
+            role_summary=plan.summary(),
+            nodes=tuple(nodes),
+        )
+
+    def _make_view(self) -> RigView:
+        stores: dict[str, dict[str, Any]] = {}
+        for role in self._roles:  # what a receiver here sees, bound receivers first
+            for rx in sorted(role.rx.values(), key=lambda r: r.observed):
+                stores.setdefault(str(rx.msg.name), rx.values)
+        for role in self._roles:
+            for tx in role.tx:
+                stores.setdefault(tx.name, tx.sent)
+        nodes = {n.name: NodeView(n.name, _ReadOnly(n.model.inputs), _ReadOnly(n.model.outputs), n.model.states)
+                 for r in self._roles for n in r.nodes}
+        return RigView(stores, nodes, self.plan.period_ns)
 
     # ------------------------------------------------------------------ access
     def describe(self) -> dict[str, dict[str, list[str]]]:
         """Per role run here: its nodes, the messages it sends (node outputs, rest bus) and the
         messages it expects from the bus (from another role here or from outside)."""
-        out: dict[str, dict[str, list[str]]] = {}
-        for role in self._roles:
-            rest = set(self.config.roles[role.name].rest_bus)
-            out[role.name] = {
-                "nodes": [n.name for n in role.nodes],
-                "sends": sorted(t.msg.name for t in role.tx if t.msg.name not in rest),
-                "rest_bus": sorted(rest),
-                "expects_local": sorted(r.msg.name for r in role.rx.values() if r.local),
-                "expects_outside": sorted(r.msg.name for r in role.rx.values() if not r.local),
-            }
-        return out
+        return self.plan.summary()
 
     @property
     def nodes(self) -> dict[str, Model]:
         return {n.name: n.model for r in self._roles for n in r.nodes}
 
+    @property
+    def t_ns(self) -> int:
+        """Schedule time of the next cycle [ns]."""
+        return self._k * self.plan.period_ns
+
+    def add_hook(self, hook: Hook) -> Hook:
+        """Call ``hook(view)`` every cycle in the loop thread, after the nodes and before TX."""
+        self._hooks.append(hook)
+        return hook
+
+    def remove_hook(self, hook: Hook) -> None:
+        self._hooks.remove(hook)
+
+    def stop(self, reason: str = "stop") -> None:
+        """End the current :meth:`run` after this cycle (from a hook); ``stopped_by`` is ``reason``."""
+        self._stop_reason = reason
+
+    # ------------------------------------------------------------------ faults
+    def inject(self, fault: Fault, *, at_ns: int | None = None, until_ns: int | None = None,
+               where: str = "inject") -> FaultHandle:
+        """Start ``fault`` at ``at_ns`` (schedule time; default: the next cycle) until ``until_ns``
+        or the handle's ``clear()``. Raises ConfigError when it could never act."""
+        roles = check_fault(self.plan, fault, f"{self.config.path}: {where}")
+        start = self.t_ns if at_ns is None else at_ns
+        if until_ns is not None and until_ns <= start:
+            raise ConfigError(f"{self.config.path}: {where}: expected until_ns greater than {start}, but got {until_ns}.")
+        handle = FaultHandle(fault, start, until_ns, roles, _clear=self._clear_fault)
+        sender = getattr(fault, "sender", None)
+        for role in self._roles:
+            if role.name not in roles:
+                continue
+            if role.gateway is not None:
+                for key, msg in self._known.items():
+                    if fault.message == msg.name or (fault.message is None and sender in (msg.senders or ())):
+                        role.gw_faults.setdefault(key, []).append(handle)
+                continue
+            for tx in role.tx:
+                if tx.name == fault.message or (fault.message is None and (
+                        sender == role.name or sender in (tx.plan.db_message.senders or ()))):
+                    tx.faults.append(handle)
+        return handle
+
+    def _clear_fault(self, handle: FaultHandle) -> None:
+        self._end_fault(handle, self._log_ns)
+        for role in self._roles:
+            for tx in role.tx:
+                if handle in tx.faults:
+                    tx.faults.remove(handle)
+            for lst in role.gw_faults.values():
+                if handle in lst:
+                    lst.remove(handle)
+
+    def _start_fault(self, handle: FaultHandle, log_ns: int) -> None:
+        handle.started = True
+        f = handle.fault
+        self._event(log_ns, "fault", f"{', '.join(handle.where)}: injected {f.describe()}",
+                    role=",".join(handle.where), message=f.message or "", action=f.KIND)
+
+    def _end_fault(self, handle: FaultHandle, log_ns: int) -> None:
+        if handle.ended:
+            return
+        handle.ended = True
+        if handle.started:
+            f = handle.fault
+            self._event(log_ns, "fault_end", f"{', '.join(handle.where)}: cleared {f.describe()}",
+                        role=",".join(handle.where), message=f.message or "", action=f.KIND)
+
+    def _active(self, handles: list[FaultHandle], t_rel: int, log_ns: int) -> list[FaultHandle]:
+        active = []
+        for h in list(handles):
+            if h.active(t_rel):
+                if not h.started:
+                    self._start_fault(h, log_ns)
+                active.append(h)
+            elif h.ended or (h.until_ns is not None and t_rel >= h.until_ns):
+                self._end_fault(h, log_ns)
+                handles.remove(h)
+        return active
+
+    def _event(self, log_ns: int, kind: str, text: str, **fields: Any) -> None:
+        for ev in self._s_event:
+            ev(log_ns, kind, text, fields)
+
     # ------------------------------------------------------------------ run
-    def run(self, duration_ns: int | None = None, *, progress: bool = False) -> RunResult:
-        """Run until ``duration_ns`` (default: the config's), Ctrl-C, or a failure."""
+    def run(self, duration_ns: int | None = None, *, until_ns: int | None = None, progress: bool = False) -> RunResult:
+        """Run to schedule time ``until_ns``, or for ``duration_ns`` from where the last call stopped
+        (default: to the config's duration, or until stopped), Ctrl-C, :meth:`stop` or a failure."""
+        period = self.plan.period_ns
+        if until_ns is not None:
+            end_k: int | None = until_ns // period
+        elif duration_ns is not None:
+            end_k = self._k + duration_ns // period
+        elif self.plan.duration_ns is not None:
+            end_k = self.plan.duration_ns // period
+        else:
+            end_k = None
+        self._loop(end_k)
+        return RunResult(self.stats, self.log_path, self.nodes)
+
+    def step(self, n: int = 1) -> RigView:
+        """Run ``n`` cycles (fewer if stopped); the view after the last one."""
+        self._loop(self._k + n)
+        return self.view
+
+    def cycles(self, until_ns: int | None = None) -> Iterator[RigView]:
+        """Run cycle by cycle, yielding the view after each, until ``until_ns`` or a stop."""
+        period = self.plan.period_ns
+        while until_ns is None or self._k < until_ns // period:
+            self._loop(self._k + 1)
+            yield self.view
+            if self._stop_reason is not None or self._ended:
+                return
+
+    def _loop(self, end_k: int | None) -> None:
         if self._closed:
             raise RunError(f"{self.config.path}: this rig is closed.")
-        cfg = self.config
-        duration_ns = duration_ns if duration_ns is not None else cfg.duration_ns
-        period = cfg.period_ns
+        plan = self.plan
+        period = plan.period_ns
         clock = self.clock
-        log = self._log
-        stats = RunStats(period_ns=period, clock="virtual" if clock.is_virtual else "wall")
-        e2e_counts = {s.name: 0 for s in E2EStatus}
-        stats.e2e = e2e_counts
-        max_cycles = None if duration_ns is None else duration_ns // period
+        stats = self.stats
+        e2e_counts = stats.e2e
+        self._stop_reason = None
         stop: list[str] = []
         thread_errors: list[tuple[str, BaseException]] = []
 
@@ -509,8 +588,9 @@ class Rig:
         old_sigint = signal.signal(signal.SIGINT, on_sigint) if in_main else None
 
         roles = self._roles
-        clamp = cfg.out_of_range == "clamp"
+        clamp = self.config.out_of_range == "clamp"
         nodes_all = [n for role in roles for n in role.nodes]
+        gateways = [r for r in roles if r.gateway is not None]
         # what is due at each phase of the hyper-period, so a cycle does no modulo tests
         period_lcm = math.lcm(1, *(n.every for n in nodes_all), *(tx.every for r in roles for tx in r.tx))
 
@@ -525,14 +605,20 @@ class Rig:
         lat_append = stats.lateness_ns.append
         exec_append = stats.exec_ns.append
         perf = time.perf_counter_ns
-        known_ids = {(m.frame_id, m.is_extended_frame) for m in self.messages.values()}
-        stats_every = max(1, cfg.log.stats_every_ns // period)
-        wall_start = time.perf_counter_ns()
-        t0 = clock.now_ns()
-        epoch0 = clock.epoch_ns(t0)
-        k = 0
+        stats_every = max(1, self.config.log.stats_every_ns // period)
+        s_node = self._s_node
+        s_stats = self._s_stats
+        hooks = self._hooks
+        view = self.view
+        wall_start = perf()
+        if self._t0 is None:
+            self._t0 = clock.now_ns()
+            self._epoch0 = clock.epoch_ns(self._t0)
+        t0, epoch0 = self._t0, self._epoch0
+        virtual = clock.is_virtual
+        k = self._k
         try:
-            while max_cycles is None or k < max_cycles:
+            while end_k is None or k < end_k:
                 deadline = t0 + k * period
                 woke = clock.sleep_until(deadline)
                 work_start = perf()  # execution time is always real CPU-bound time, whatever the clock
@@ -541,14 +627,17 @@ class Rig:
                 if late > 500_000:
                     stats.late_over_500us += 1
                 t_rel = k * period  # the schedule's time, what models see
-                log_ns = epoch0 + (woke - t0 if not clock.is_virtual else t_rel)
+                log_ns = epoch0 + (t_rel if virtual else woke - t0)
+                self._log_ns = log_ns
 
                 # 1. RX
                 for role in roles:
                     for frame in role.bus.drain():
-                        self._receive(role, frame, log_ns, t_rel, stats, e2e_counts, known_ids)
+                        self._receive(role, frame, log_ns, t_rel, stats, e2e_counts)
                     if t_rel > role.timeouts_after_ns:
                         self._check_timeouts(role, t_rel, log_ns, stats)
+                for role in gateways:
+                    self._forward(role, t_rel, log_ns, stats)
 
                 # 2. nodes
                 t_s = t_rel / 1e9
@@ -564,7 +653,7 @@ class Rig:
                         raise
                     except Exception as exc:
                         raise RunError(
-                            f'{cfg.path}: node "{node.name}" failed at t={t_s:.6f} s: {type(exc).__name__}: {exc}'
+                            f'{self.config.path}: node "{node.name}" failed at t={t_s:.6f} s: {type(exc).__name__}: {exc}'
                         ) from exc
                     mo = model.outputs
                     for port, dst, sig, lo, hi in node.outputs:
@@ -574,42 +663,68 @@ class Rig:
                                 v = lo if v < lo else hi
                             else:
                                 raise RunError(
-                                    f'{cfg.path}: node "{node.name}" output "{port}" at t={t_s:.6f} s: '
+                                    f'{self.config.path}: node "{node.name}" output "{port}" at t={t_s:.6f} s: '
                                     f'Expected signal "{sig}" value {"greater than or equal to " + str(lo) if not v >= lo else "less than or equal to " + str(hi)}, but got {v}.'
                                 )
                         dst[sig] = v
-                    if log is not None and node.log_every and (k // node.every) % node.log_every == 0:
-                        log.node(log_ns, node.name, {**mo, **model.states()})
+                    if s_node and node.log_every and (k // node.every) % node.log_every == 0:
+                        values = {**mo, **model.states()}
+                        for fn in s_node:
+                            fn(log_ns, node.name, values)
 
-                # 3. TX
+                # 3. hooks
+                if hooks:
+                    view.cycle, view.t_ns = k, t_rel
+                    for hook in hooks:
+                        try:
+                            hook(view)
+                        except RigError:
+                            raise
+                        except Exception as exc:
+                            name = getattr(hook, "__qualname__", repr(hook))
+                            raise RunError(f"{self.config.path}: hook {name} failed at t={t_s:.6f} s: "
+                                           f"{type(exc).__name__}: {exc}") from exc
+
+                # 4. TX
                 for role, tx in due_tx:
-                    self._transmit(role, tx, t_rel, log_ns, stats)
+                    if tx.faults:
+                        self._transmit_faulty(role, tx, t_rel, log_ns, stats)
+                    else:
+                        self._transmit(role, tx, t_rel, log_ns, stats)
+                if self._delayed and self._delayed[0].due_ns <= t_rel:
+                    self._send_delayed(t_rel, log_ns, stats)
 
-                stats.cycles = k + 1
+                k += 1
+                self._k = k
+                stats.cycles = k
                 exec_append(perf() - work_start)
                 if clock.now_ns() > deadline + period:
                     stats.overruns += 1
-                if log is not None and (k + 1) % stats_every == 0:
-                    log.stats(log_ns, self._window_stats(stats, stats_every))
+                if s_stats and k % stats_every == 0:
+                    window = self._window_stats(stats, stats_every)
+                    for fst in s_stats:
+                        fst(log_ns, window)
                 if thread_errors:
                     name, err = thread_errors[0]
-                    raise RunError(f"{cfg.path}: thread {name} failed: {type(err).__name__}: {err}") from err
-                if stop:
-                    stats.stopped_by = stop[0]
+                    raise RunError(f"{self.config.path}: thread {name} failed: {type(err).__name__}: {err}") from err
+                if stop or self._stop_reason is not None:
+                    stats.stopped_by = stop[0] if stop else str(self._stop_reason)
+                    self._event(log_ns, "stop", f"run stopped by {stats.stopped_by}", reason=stats.stopped_by)
                     break
-                k += 1
+            else:
+                stats.stopped_by = "duration" if end_k is not None else stats.stopped_by
+        except BaseException as exc:
+            stats.stopped_by = "error" if not isinstance(exc, KeyboardInterrupt) else "SIGINT"
+            if isinstance(exc, RigError | Exception):
+                self._event(self._log_ns, "error", str(exc), reason=type(exc).__name__)
+            raise
         finally:
             threading.excepthook = old_hook
             if in_main and old_sigint is not None:
                 signal.signal(signal.SIGINT, old_sigint)
             stats.sim_time_ns = stats.cycles * period
-            stats.wall_time_ns = time.perf_counter_ns() - wall_start
-            if log is not None:
-                end_ns = epoch0 + stats.sim_time_ns
-                summary = stats.summary()
-                log.stats(end_ns, {"final": True, **summary})
-                log.add_metadata("run_stats", {k_: json.dumps(v) for k_, v in summary.items()})
-        return RunResult(stats, self.log_path, self.nodes)
+            self._wall_ns += perf() - wall_start
+            stats.wall_time_ns = self._wall_ns
 
     @staticmethod
     def _window_stats(stats: RunStats, n: int) -> dict[str, Any]:
@@ -626,7 +741,6 @@ class Rig:
         }
 
     def _check_timeouts(self, role: _Role, t_rel: int, log_ns: int, stats: RunStats) -> None:
-        log = self._log
         earliest = None
         for rx in role.rx.values():
             if not rx.timeout_ns or rx.timed_out:
@@ -635,124 +749,228 @@ class Rig:
                 rx.timed_out = True
                 rx.values["$timeout"] = 1.0
                 rx.values["$valid"] = 0.0
-                stats.timeouts += 1
-                if log is not None:
-                    log.event(log_ns, "timeout", f'{role.name}: message "{rx.msg.name}" not received for '
-                              f"{rx.timeout_ns / 1e6:g} ms", role=role.name, message=rx.msg.name)
+                if not rx.observed:
+                    stats.timeouts += 1
+                    self._event(log_ns, "timeout", f'{role.name}: message "{rx.msg.name}" not received for '
+                                f"{rx.timeout_ns / 1e6:g} ms", role=role.name, message=rx.msg.name)
             else:
                 due = rx.last_ns + rx.timeout_ns
                 earliest = due if earliest is None or due < earliest else earliest
         # timed-out messages are checked again once received (they reset their deadline)
-        role.timeouts_after_ns = earliest if earliest is not None else (1 << 62)
+        role.timeouts_after_ns = earliest if earliest is not None else _NEVER
 
     def _receive(self, role: _Role, frame: can.Message, log_ns: int, t_rel: int, stats: RunStats,
-                 e2e_counts: dict[str, int], known_ids: set[tuple[int, bool]]) -> None:
+                 e2e_counts: dict[str, int]) -> None:
         key = (frame.arbitration_id, frame.is_extended_id)
         if key in role.own_ids and not frame.is_error_frame:
             return  # our own frame echoed by the interface (udp_multicast delivers to itself)
         stats.frames_in += 1
-        log = self._log
         data = bytes(frame.data)
+        rx = role.rx.get(key)
         if key in self._local_tx_ids and not frame.is_error_frame:
-            stats.frames_in_local += 1  # already on /can/tx: the log holds each bus frame once
-        elif log is not None:
-            log.frame(log_ns, "rx", frame.arbitration_id, data, is_extended=frame.is_extended_id, is_fd=frame.is_fd,
-                      is_error=frame.is_error_frame, is_remote=frame.is_remote_frame,
-                      bitrate_switch=frame.bitrate_switch, channel=role.name)
+            stats.frames_in_local += 1  # already given to the sinks at TX: each bus frame once
+        elif self._s_frame:
+            known = self._known.get(key)
+            name = "" if frame.is_error_frame or known is None else str(known.name)
+            for fn in self._s_frame:
+                fn(log_ns, "rx", frame, role.name, name)
         if frame.is_error_frame:
             stats.error_frames += 1
-            if log is not None:
-                log.event(log_ns, "error_frame", f"{role.name}: error frame 0x{frame.arbitration_id:X}", role=role.name)
+            self._event(log_ns, "error_frame", f"{role.name}: error frame 0x{frame.arbitration_id:X}", role=role.name)
             return
-        rx = role.rx.get(key)
         if rx is None:
-            if key in known_ids:
+            if key in self._known:
                 stats.frames_ignored += 1  # in the DBC, but no node of this role reads it
             else:
                 stats.frames_unknown += 1
             return
+        values = rx.values
         if rx.e2e is not None:
             status = rx.e2e.check(data)
             e2e_counts[status.name] += 1
-            rx.values["$e2e"] = E2E_CODE[status]
+            values["$e2e"] = E2E_CODE[status]
             if status not in _E2E_GOOD:
-                if rx.values["$valid"] and log is not None:
-                    log.event(log_ns, "e2e", f'{role.name}: message "{rx.msg.name}" E2E {status.name}',
-                              role=role.name, message=rx.msg.name, status=status.name)
-                rx.values["$valid"] = 0.0
+                if values["$valid"] and not rx.observed:
+                    self._event(log_ns, "e2e", f'{role.name}: message "{rx.msg.name}" E2E {status.name}',
+                                role=role.name, message=rx.msg.name, status=status.name)
+                values["$valid"] = 0.0
                 return
         try:
             decoded = rx.msg.decode(data)
         except CodecError as exc:
             stats.decode_errors += 1
-            if log is not None:
-                log.event(log_ns, "decode", f"{role.name}: {exc}", role=role.name, message=rx.msg.name)
+            self._event(log_ns, "decode", f"{role.name}: {exc}", role=role.name, message=rx.msg.name)
             return
-        rx.values.update(decoded)
+        values.update(decoded)
         rx.last_ns = t_rel
-        if rx.timed_out and log is not None:
-            log.event(log_ns, "timeout_end", f'{role.name}: message "{rx.msg.name}" received again',
-                      role=role.name, message=rx.msg.name)
         if rx.timed_out:
+            if not rx.observed:
+                self._event(log_ns, "timeout_end", f'{role.name}: message "{rx.msg.name}" received again',
+                            role=role.name, message=rx.msg.name)
             role.timeouts_after_ns = -1  # re-arm its timeout
-        rx.timed_out = False
-        rx.values["$timeout"] = 0.0
-        rx.values["$valid"] = 1.0
-        if log is not None and not rx.local:
-            log.signals(log_ns, rx.msg.name, decoded)
+            rx.timed_out = False
+            values["$timeout"] = 0.0
+        values["$valid"] = 1.0
+        if not rx.local:
+            for fsig in self._s_signals:
+                fsig(log_ns, rx.msg.name, decoded)
+
+    def _send(self, role: _Role, bus: RigBus, msg: CompiledMessage, data: bytes, t_rel: int, log_ns: int,
+              stats: RunStats, decoded: Mapping[str, Any] | None) -> None:
+        frame = can.Message(arbitration_id=msg.frame_id, is_extended_id=msg.is_extended_frame, data=data,
+                            is_fd=msg.is_fd, timestamp=t_rel / 1e9)
+        bus.send(frame)
+        stats.frames_out += 1
+        name = str(msg.name)
+        for fn in self._s_frame:
+            fn(log_ns, "tx", frame, role.name, name)
+        if decoded is not None:
+            for fs in self._s_signals:
+                fs(log_ns, name, decoded)
 
     def _transmit(self, role: _Role, tx: _Tx, t_rel: int, log_ns: int, stats: RunStats) -> None:
         msg = tx.msg
-        values, corrupt = tx.values, False
-        if tx.faults:
-            active = self._active_faults(role, tx, t_rel, log_ns)
-            if any(f.action == "drop" for f in active):
-                return
-            forced = {f.signal: f.value for f in active if f.action == "set"}
-            if forced:
-                values = {**values, **forced}
-            corrupt = any(f.action == "corrupt_crc" for f in active)
         try:
-            data = tx.e2e.encode(values) if tx.e2e is not None else msg.encode(values)
+            data = tx.e2e.encode(tx.values) if tx.e2e is not None else msg.encode(tx.values)
         except CodecError as exc:
             raise RunError(f"{self.config.path}: role {role.name}: {exc}") from exc
-        if corrupt and tx.e2e is not None:
-            b = bytearray(data)
-            b[tx.e2e.spec.crc_byte] ^= 0xFF
-            data = bytes(b)
-        frame = can.Message(arbitration_id=msg.frame_id, is_extended_id=msg.is_extended_frame, data=data,
-                            is_fd=msg.is_fd, timestamp=t_rel / 1e9)
-        role.bus.send(frame)
-        stats.frames_out += 1
-        log = self._log
-        if log is not None:
-            log.frame(log_ns, "tx", msg.frame_id, data, is_extended=msg.is_extended_frame, is_fd=msg.is_fd,
-                      channel=role.name)
-            log.signals(log_ns, msg.name, msg.decode(data))
+        decoded = msg.decode(data)
+        sent = tx.sent
+        sent.update(decoded)
+        sent["$valid"] = 1.0
+        self._send(role, role.bus, msg, data, t_rel, log_ns, stats, decoded)
 
-    def _active_faults(self, role: _Role, tx: _Tx, t_rel: int, log_ns: int) -> list[Any]:
-        active = []
-        for entry in tx.faults:
-            f = entry[0]
-            if t_rel >= f.from_ns and (f.to_ns is None or t_rel < f.to_ns):
-                active.append(f)
-                if not entry[1]:
-                    entry[1] = True
-                    if self._log is not None:
-                        detail = f" {f.signal}={f.value}" if f.action == "set" else ""
-                        self._log.event(log_ns, "fault", f'{role.name}: injected {f.action}{detail} on "{f.message}"',
-                                        role=role.name, message=f.message, action=f.action)
-        return active
+    def _transmit_faulty(self, role: _Role, tx: _Tx, t_rel: int, log_ns: int, stats: RunStats) -> None:
+        active = self._active(tx.faults, t_rel, log_ns)
+        if not active:
+            self._transmit(role, tx, t_rel, log_ns, stats)
+            return
+        if any(h.fault.SILENT for h in active):
+            return  # the sender does not send: nothing encoded, the counter stops
+        msg = tx.msg
+        values = apply_values(active, tx.values, tx.ranges, t_rel)
+        e2e = tx.e2e
+        try:
+            if e2e is not None:
+                sent_counter, next_counter = apply_counter(active, e2e.counter, e2e.spec.counter_max + 1)
+                e2e.counter = sent_counter
+                data = e2e.encode(values)
+                e2e.counter = next_counter
+            else:
+                data = msg.encode(values)
+        except CodecError as exc:
+            raise RunError(f"{self.config.path}: role {role.name}: {exc}") from exc
+        frames = apply_frames(active, data, e2e.spec.crc_byte if e2e is not None else None)
+        for delay, payload in frames:
+            decoded = msg.decode(payload) if payload == data else None
+            if delay:
+                self._hold(t_rel + delay, role, role.bus, msg, payload, decoded)
+                continue
+            if decoded is not None:
+                tx.sent.update(decoded)
+                tx.sent["$valid"] = 1.0
+            self._send(role, role.bus, msg, payload, t_rel, log_ns, stats, decoded)
+
+    def _hold(self, due_ns: int, role: _Role, bus: RigBus, msg: CompiledMessage, data: bytes,
+              decoded: Mapping[str, Any] | None) -> None:
+        self._delayed_seq += 1
+        frame = can.Message(arbitration_id=msg.frame_id, is_extended_id=msg.is_extended_frame, data=data,
+                            is_fd=msg.is_fd)
+        heapq.heappush(self._delayed, _Delayed(due_ns, self._delayed_seq, role, bus, frame, str(msg.name), decoded))
+
+    def _send_delayed(self, t_rel: int, log_ns: int, stats: RunStats) -> None:
+        while self._delayed and self._delayed[0].due_ns <= t_rel:
+            d = heapq.heappop(self._delayed)
+            msg = self.messages[d.message]
+            if d.role.gateway is not None:
+                d.frame.timestamp = t_rel / 1e9
+                d.bus.send(d.frame)
+                stats.frames_forwarded += 1
+                continue
+            self._send(d.role, d.bus, msg, bytes(d.frame.data), t_rel, log_ns, stats, d.decoded)
+
+    # ------------------------------------------------------------------ gateway
+    def _forward(self, role: _Role, t_rel: int, log_ns: int, stats: RunStats) -> None:
+        a, b = role.bus, role.gateway
+        assert b is not None
+        for src, dst in ((a, b), (b, a)):
+            for frame in src.drain():
+                key = (frame.arbitration_id, frame.is_extended_id)
+                if key not in self._local_tx_ids and self._s_frame:
+                    known = self._known.get(key)
+                    name = "" if frame.is_error_frame or known is None else str(known.name)
+                    for fn in self._s_frame:
+                        fn(log_ns, "rx", frame, role.name, name)
+                handles = role.gw_faults.get(key)
+                active = self._active(handles, t_rel, log_ns) if handles else None
+                if not active or frame.is_error_frame:
+                    dst.send(frame)
+                    stats.frames_forwarded += 1
+                    continue
+                self._forward_faulty(role, dst, frame, active, t_rel, stats)
+
+    def _forward_faulty(self, role: _Role, dst: RigBus, frame: can.Message, active: list[FaultHandle],
+                        t_rel: int, stats: RunStats) -> None:
+        if any(h.fault.SILENT for h in active):
+            return
+        msg = self._known[(frame.arbitration_id, frame.is_extended_id)]
+        data = bytes(frame.data)
+        spec = self._e2e_spec(msg)
+        if any(h.fault.SIGNAL or h.fault.COUNTER for h in active):
+            try:  # rewrite the payload and protect it again: a spoofed value with a valid CRC
+                values: dict[str, Any] = dict(msg.decode(data))
+                ranges = {s: signal_range(self.plan.db_messages[msg.name], s) for s in values}
+                values = apply_values(active, values, ranges, t_rel)
+                if spec is not None:
+                    modulo = spec.counter_max + 1
+                    values[spec.counter_signal] = apply_counter(active, int(values[spec.counter_signal]), modulo)[0]
+                    raw = msg.encode(values)
+                    k = spec.crc_byte
+                    data = raw[:k] + bytes((spec.crc_function(msg.length)(raw),)) + raw[k + 1:]
+                else:
+                    data = msg.encode(values)
+            except CodecError:
+                pass  # a frame from outside that does not decode is forwarded as it came
+        for delay, payload in apply_frames(active, data, spec.crc_byte if spec is not None else None):
+            out = can.Message(arbitration_id=frame.arbitration_id, is_extended_id=frame.is_extended_id,
+                              data=payload, is_fd=frame.is_fd, bitrate_switch=frame.bitrate_switch,
+                              timestamp=t_rel / 1e9)
+            if delay:
+                self._delayed_seq += 1
+                heapq.heappush(self._delayed, _Delayed(t_rel + delay, self._delayed_seq, role, dst, out,
+                                                       str(msg.name), None))
+                continue
+            dst.send(out)
+            stats.frames_forwarded += 1
+
+    def _e2e_spec(self, msg: CompiledMessage) -> E2ESpec | None:
+        name = str(msg.name)
+        if name not in self._e2e_specs:
+            from rig.e2e import e2e_spec
+
+            self._e2e_specs[name] = e2e_spec(msg, self.plan.db_messages[name])
+        return self._e2e_specs[name]
 
     # ------------------------------------------------------------------ close
     def close(self) -> None:
+        """End the run in the sinks (final statistics, why it ended), close sinks, models, buses."""
         if self._closed:
             return
         self._closed = True
         errors: list[BaseException] = []
-        if self._log is not None:
+        stats = self.stats
+        if self.sinks and not self._ended and hasattr(self, "_s_event"):
+            self._ended = True
+            summary = stats.summary()
+            end_ns = self._epoch0 + stats.sim_time_ns
+            for s in self.sinks:
+                try:
+                    s.end(end_ns, summary)
+                except Exception as exc:
+                    errors.append(exc)
+        for s in self.sinks:
             try:
-                self._log.close()
+                s.close()
             except Exception as exc:
                 errors.append(exc)
         for role in self._roles:
@@ -761,10 +979,13 @@ class Rig:
                     node.model.close()
                 except Exception as exc:
                     errors.append(exc)
-            try:
-                role.bus.close()
-            except Exception as exc:
-                errors.append(exc)
+            for bus in (role.bus, role.gateway):
+                if bus is None:
+                    continue
+                try:
+                    bus.close()
+                except Exception as exc:
+                    errors.append(exc)
         if errors:
             raise RunError(f"{self.config.path}: closing failed: {errors[0]}") from errors[0]
 
@@ -773,3 +994,21 @@ class Rig:
 
     def __exit__(self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None) -> None:
         self.close()
+
+
+class _ReadOnly(Mapping[str, float]):
+    """A live read-only window on a model's port dict."""
+
+    __slots__ = ("_d",)
+
+    def __init__(self, d: dict[str, float]) -> None:
+        self._d = d
+
+    def __getitem__(self, key: str) -> float:
+        return self._d[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._d)
+
+    def __len__(self) -> int:
+        return len(self._d)

@@ -199,6 +199,16 @@ class Model:
         self.reset()
 
     @classmethod
+    def declared_ports(
+        cls, params: Params | Mapping[str, Any] | str | Path | None = None
+    ) -> tuple[Mapping[str, Port], Mapping[str, Port]]:
+        """(inputs, outputs) a model built with ``params`` has, without building it.
+
+        The class's ``INPUTS``/``OUTPUTS``; a model whose ports depend on its parameters overrides it.
+        """
+        return cls.INPUTS, cls.OUTPUTS
+
+    @classmethod
     def resolve_params(cls, params: Params | Mapping[str, Any] | str | Path | None) -> Params:
         if isinstance(params, Params):
             return params

@@ -30,6 +30,19 @@ class Profile(Model):
     """
 
     def __init__(self, params: Params | Mapping[str, Any] | str | Path | None = None) -> None:
+        params = self._params(params)
+        self._tables, outputs = self._parse(params)
+        self.OUTPUTS = outputs  # type: ignore[misc]  # per-instance ports
+        super().__init__(params)
+
+    @classmethod
+    def declared_ports(
+        cls, params: Params | Mapping[str, Any] | str | Path | None = None
+    ) -> tuple[Mapping[str, Port], Mapping[str, Port]]:
+        return cls.INPUTS, cls._parse(cls._params(params))[1]
+
+    @staticmethod
+    def _params(params: Params | Mapping[str, Any] | str | Path | None) -> Params:
         if isinstance(params, Mapping) and not isinstance(params, Params):
             spec = params
             params = params_from_mapping(
@@ -38,10 +51,15 @@ class Profile(Model):
             )
         if not isinstance(params, Params):
             raise ConfigError("Profile: needs inline params with an 'outputs' mapping.")
+        return params
+
+    @staticmethod
+    def _parse(params: Params) -> tuple[dict[str, tuple[list[float], list[float], bool]], dict[str, Port]]:
+        """The time tables (times, values, stepped) and the output ports of ``params``."""
         table = params["outputs"]
         if not isinstance(table, Mapping) or not table:
             raise ConfigError(f"{params.origin}: Profile 'outputs' must be a non-empty mapping name -> {{points}}.")
-        self._tables: dict[str, tuple[list[float], list[float], bool]] = {}
+        tables: dict[str, tuple[list[float], list[float], bool]] = {}
         outputs: dict[str, Port] = {}
         for name, entry in table.items():
             if not isinstance(entry, Mapping) or "points" not in entry:
@@ -63,10 +81,9 @@ class Profile(Model):
             mode = entry.get("interpolate", "linear")
             if mode not in ("linear", "step"):
                 raise ConfigError(f'{params.origin}: Profile output "{name}" interpolate must be linear or step, but got "{mode}".')
-            self._tables[str(name)] = (ts, vs, mode == "step")
+            tables[str(name)] = (ts, vs, mode == "step")
             outputs[str(name)] = Port(str(entry.get("unit", "-")), vs[0], "profile")
-        self.OUTPUTS = outputs  # type: ignore[misc]  # per-instance ports
-        super().__init__(params)
+        return tables, outputs
 
     @staticmethod
     def value_at(t: float, ts: list[float], vs: list[float], step: bool) -> float:

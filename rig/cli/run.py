@@ -1,9 +1,15 @@
-"""``rig run CONFIG``: build a rig from its config and run it."""
+"""``rig run CONFIG``: bind a rig config into a run plan and run it (``--describe``: print the plan)."""
 
 from __future__ import annotations
 
 import argparse
+import math
 from typing import Any
+
+from rig.errors import ConfigError
+
+#: exit code of a run ended by Ctrl-C (128 + SIGINT), as shells report it
+EXIT_SIGINT = 130
 
 
 def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -16,29 +22,42 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
     r.add_argument("--bus", help="override the bus, e.g. socketcan:vcan0 or 'pcan:PCAN_USBBUS1 bitrate=500000'")
     r.add_argument("--log", help="MCAP log path (default: the config's log.path)")
     r.add_argument("--no-log", action="store_true", help="do not write an MCAP log")
+    r.add_argument("--observe", action="store_true", help="every role decodes every message of its DBCs")
+    r.add_argument("--describe", action="store_true",
+                   help="print the run plan (roles, nodes, bound ports, messages, faults) and exit")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(func=_run)
 
 
+def _duration_ns(seconds: float | None) -> int | None:
+    if seconds is None:
+        return None
+    if not math.isfinite(seconds) or seconds <= 0 or seconds > 1e7:
+        raise ConfigError(f"--duration: expected a number of seconds greater than 0 and at most 1e7, but got {seconds}.")
+    return round(seconds * 1e9)
+
+
 def _run(args: argparse.Namespace) -> int:
-    from rig.clock import make_clock
+    from rig.binding import plan_run
     from rig.config import load_config
     from rig.loop import Rig
 
     cfg = load_config(args.config)
-    clock_kind = args.clock or cfg.clock
-    clock = make_clock(clock_kind, mode=args.wait_mode or cfg.wait_mode, spin_margin_ns=cfg.spin_margin_ns)
-    duration_ns = int(args.duration * 1e9) if args.duration is not None else None
+    plan = plan_run(cfg, roles=args.role, bus=args.bus, clock=args.clock, wait_mode=args.wait_mode,
+                    duration_ns=_duration_ns(args.duration), observe=args.observe)
+    if args.describe:
+        print(plan.describe())
+        return 0
     log_path: Any = False if args.no_log else (args.log or True)
-    with Rig(cfg, roles=args.role or None, clock=clock, bus=args.bus, log_path=log_path) as rig:
+    with Rig(plan, log_path=log_path) as rig:
         if not args.quiet:
             print(f"rig: {cfg.name}: roles {', '.join(rig.role_names)} on {args.bus or cfg.bus}, "
-                  f"{clock_kind} clock, period {cfg.period_ns // 1000} us", flush=True)
-            for role, d in rig.describe().items():
+                  f"{plan.clock.kind} clock, period {cfg.period_ns // 1000} us", flush=True)
+            for role, d in plan.summary().items():
                 print(f"  role {role}: nodes {', '.join(d['nodes']) or '-'}; sends {', '.join(d['sends']) or '-'}; "
                       f"rest bus {', '.join(d['rest_bus']) or '-'}; expects {', '.join(d['expects_local'] + d['expects_outside']) or '-'}"
                       + (f" (from outside: {', '.join(d['expects_outside'])})" if d["expects_outside"] else ""), flush=True)
-        result = rig.run(duration_ns)
+        result = rig.run()
     if not args.quiet:
         print(result.stats.format())
         for name, model in result.nodes.items():
@@ -46,4 +65,7 @@ def _run(args: argparse.Namespace) -> int:
             print(f"  {name}: {outs}")
         if result.log_path is not None:
             print(f"log: {result.log_path}")
+    if result.stats.stopped_by == "SIGINT":
+        print("rig: interrupted (SIGINT); the log is complete", flush=True)
+        return EXIT_SIGINT
     return 0

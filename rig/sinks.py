@@ -1,0 +1,211 @@
+"""Output sinks: where a run's records go (python-can's ``Listener`` is the model).
+
+:class:`rig.loop.Rig` holds a list of sinks and calls, from the loop thread, :meth:`Sink.start` once
+(what the run is), then per record :meth:`Sink.frame`, :meth:`Sink.signals`, :meth:`Sink.node`,
+:meth:`Sink.stats`, :meth:`Sink.event`, then :meth:`Sink.end` with the final statistics and
+:meth:`Sink.close`. Every hook is a no-op on the base class, so a sink overrides only what it needs.
+A sink must not block: the loop waits for it. Times are log times, integer ns since the Unix epoch
+(virtual time: the epoch of the run's start plus schedule time).
+
+The MCAP writer is one sink (:class:`McapSink`); :class:`MemorySink` keeps every record in memory
+(tests, runners).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import can
+
+from rig.log.writer import RunLogWriter
+
+#: 128 KiB chunks: closing one (compress + write) costs ~0.3 ms in the loop thread, against ~1.3 ms
+#: for 512 KiB, for a file only 2 % larger (bench/bench_log.py).
+LOG_CHUNK_SIZE = 128 * 1024
+
+
+@dataclass(frozen=True)
+class PortInfo:
+    """A node port as logged: ``direction`` "input"/"output", unit, bound signal ("" if unbound)."""
+
+    direction: str
+    unit: str
+    signal: str
+
+
+@dataclass(frozen=True)
+class NodeInfo:
+    """A node of the run: its model, parameter table (name, value, unit, source) and ports."""
+
+    name: str
+    model: str
+    params: tuple[tuple[str, Any, str, str], ...]
+    ports: Mapping[str, PortInfo]
+
+
+@dataclass(frozen=True)
+class RunInfo:
+    """What a run is, given to :meth:`Sink.start`: enough to read its log without the config."""
+
+    name: str
+    config_path: Path
+    config_text: str
+    roles: tuple[str, ...]
+    clock: str
+    period_ns: int
+    versions: Mapping[str, str]
+    dbc_files: Mapping[str, bytes]  # file name -> content
+    role_summary: Mapping[str, Mapping[str, list[str]]]
+    nodes: tuple[NodeInfo, ...]
+
+
+class Sink:
+    """Base of output sinks; every hook is a no-op. ``close()`` must be safe twice."""
+
+    def start(self, info: RunInfo) -> None:
+        """The run is built; nothing has been sent yet."""
+
+    def frame(self, log_ns: int, direction: str, frame: can.Message, channel: str, message: str) -> None:
+        """A CAN frame sent ("tx") or received ("rx") on ``channel`` (the role); ``message`` its DBC name or ""."""
+
+    def signals(self, log_ns: int, message: str, values: Mapping[str, float | int | str]) -> None:
+        """Decoded signals of one instance of ``message`` (as sent, or as received from outside)."""
+
+    def node(self, log_ns: int, node: str, values: Mapping[str, float | int | str | bool]) -> None:
+        """A sample of a node's outputs and states."""
+
+    def stats(self, log_ns: int, stats: Mapping[str, Any]) -> None:
+        """Loop statistics of the last window."""
+
+    def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
+        """Something happened: ``kind`` e.g. "timeout", "e2e", "fault", "fault_end", "stop"."""
+
+    def end(self, log_ns: int, summary: Mapping[str, Any]) -> None:
+        """The run is over: its final statistics (``stopped_by`` says why it ended)."""
+
+    def close(self) -> None:
+        """Release what the sink holds."""
+
+    def __enter__(self) -> Sink:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class McapSink(Sink):
+    """Writes the run to an MCAP file (:class:`rig.log.writer.RunLogWriter`)."""
+
+    def __init__(self, path: str | Path, *, compression: str = "zstd", chunk_size: int = LOG_CHUNK_SIZE) -> None:
+        self.path = Path(path)
+        self.writer = RunLogWriter(self.path, compression=compression, chunk_size=chunk_size)
+        w = self.writer
+        self._frame = w.frame
+        # the hot records go straight to the writer's methods
+        self.signals = w.signals  # type: ignore[method-assign,assignment]
+        self.node = w.node  # type: ignore[method-assign,assignment]
+        self.stats = w.stats  # type: ignore[method-assign,assignment]
+
+    def start(self, info: RunInfo) -> None:
+        w = self.writer
+        for name, data in info.dbc_files.items():
+            w.add_attachment(f"dbc/{name}", data, media_type="application/x-dbc")
+        w.add_attachment(f"config/{info.config_path.name}", info.config_text.encode(), media_type="application/yaml")
+        w.add_metadata("run", {
+            "name": info.name,
+            "config": str(info.config_path),
+            "roles": ",".join(info.roles),
+            "clock": info.clock,
+            "period_ns": str(info.period_ns),
+            **{f"{k}_version": v for k, v in info.versions.items()},
+        })
+        for rname, d in info.role_summary.items():
+            w.add_metadata(f"role/{rname}", {k: ",".join(v) for k, v in d.items()})
+        for node in info.nodes:
+            w.add_metadata(f"params/{node.name}", {k: f"{v} [{u}] ({s})" for k, v, u, s in node.params})
+            w.add_metadata(f"ports/{node.name}", {
+                port: json.dumps({"direction": p.direction, "unit": p.unit, "signal": p.signal})
+                for port, p in node.ports.items()
+            })
+
+    def frame(self, log_ns: int, direction: str, frame: can.Message, channel: str, message: str) -> None:
+        self._frame(log_ns, direction, frame.arbitration_id, frame.data,  # type: ignore[arg-type]
+                    is_extended=frame.is_extended_id, is_fd=frame.is_fd, is_error=frame.is_error_frame, is_remote=frame.is_remote_frame,
+                    bitrate_switch=frame.bitrate_switch, channel=channel, message=message,
+                    dlc=frame.dlc if frame.is_remote_frame else None)
+
+    def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
+        self.writer.event(log_ns, kind, text, **fields)
+
+    def end(self, log_ns: int, summary: Mapping[str, Any]) -> None:
+        self.writer.stats(log_ns, {"final": True, **summary})
+        self.writer.add_metadata("run_stats", {k: json.dumps(v) for k, v in summary.items()})
+
+    def close(self) -> None:
+        self.writer.close()
+
+
+@dataclass(frozen=True)
+class FrameRecord:
+    log_ns: int
+    direction: str
+    frame: can.Message
+    channel: str
+    message: str
+
+
+@dataclass(frozen=True)
+class ValuesRecord:
+    log_ns: int
+    name: str
+    values: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class EventRecord:
+    log_ns: int
+    kind: str
+    text: str
+    fields: Mapping[str, Any]
+
+
+@dataclass
+class MemorySink(Sink):
+    """Keeps every record in lists (values copied, frames as given)."""
+
+    info: RunInfo | None = None
+    frames: list[FrameRecord] = field(default_factory=list)
+    signal_records: list[ValuesRecord] = field(default_factory=list)
+    node_records: list[ValuesRecord] = field(default_factory=list)
+    stats_records: list[ValuesRecord] = field(default_factory=list)
+    events: list[EventRecord] = field(default_factory=list)
+    summary: Mapping[str, Any] | None = None
+    closed: int = 0
+
+    def start(self, info: RunInfo) -> None:
+        self.info = info
+
+    def frame(self, log_ns: int, direction: str, frame: can.Message, channel: str, message: str) -> None:
+        self.frames.append(FrameRecord(log_ns, direction, frame, channel, message))
+
+    def signals(self, log_ns: int, message: str, values: Mapping[str, float | int | str]) -> None:
+        self.signal_records.append(ValuesRecord(log_ns, message, dict(values)))
+
+    def node(self, log_ns: int, node: str, values: Mapping[str, float | int | str | bool]) -> None:
+        self.node_records.append(ValuesRecord(log_ns, node, dict(values)))
+
+    def stats(self, log_ns: int, stats: Mapping[str, Any]) -> None:
+        self.stats_records.append(ValuesRecord(log_ns, "stats", dict(stats)))
+
+    def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
+        self.events.append(EventRecord(log_ns, kind, text, dict(fields)))
+
+    def end(self, log_ns: int, summary: Mapping[str, Any]) -> None:
+        self.summary = dict(summary)
+
+    def close(self) -> None:
+        self.closed += 1
