@@ -8,7 +8,7 @@ scanned record by record and every complete chunk is recovered; the file is repo
 and what is wrong. Nothing here lets a bare traceback escape for a bad file: it is a
 :class:`~rig.errors.LogError` (not an MCAP file, unreadable) or a recorded problem.
 
-The records are parsed here with :mod:`struct` (the MCAP v0 layout), not with
+The records are parsed with :mod:`rig.log.records` (the MCAP v0 layout), not with
 ``mcap.reader``, because that reader stops with an exception at the first damaged
 record instead of returning what precedes it. Plain MCAP files from other writers
 (channels inside chunks, messages outside chunks, no indexes) are read as well; only
@@ -18,6 +18,12 @@ Problems while iterating messages (a chunk with a bad CRC, an unreadable tail, .
 either raise one :class:`~rig.errors.LogError` after everything readable was yielded
 (``problems=None``, the default) or are appended as one-line strings to the list passed
 as ``problems``.
+
+Public functions: :func:`read_info` / :func:`format_info` (what ``rig log info`` shows),
+:func:`iter_messages` (decoded JSON of any channel), :func:`iter_logged_frames` and
+:func:`iter_frames` (the CAN frames as :class:`LoggedFrame` / ``can.Message``),
+:func:`read_channels` (channel and schema definitions), :func:`read_attachments`,
+:func:`read_metadata`.
 """
 
 from __future__ import annotations

@@ -6,9 +6,10 @@ node values, loop statistics and events as JSON messages with jsonschema schemas
 attachments and run metadata.
 
 Speed
-    The MCAP records are serialised here with precompiled :mod:`struct` formats rather
-    than through ``mcap.writer.Writer`` (which builds a dataclass and several BytesIO
-    writes per message). A frame's JSON is formatted directly from precomputed pieces
+    The MCAP records are serialised with the precompiled :mod:`struct` layouts and
+    ``pack_*`` codecs of :mod:`rig.log.records` rather than through ``mcap.writer.Writer``
+    (which builds a dataclass and several BytesIO writes per message); ``frame()`` packs
+    its Message record inline with the shared ``MESSAGE_PREFIX`` struct. A frame's JSON is formatted directly from precomputed pieces
     (no ``json.dumps``, base64 via ``binascii.b2a_base64``); signal/node samples use a
     per-message ``%r`` template while their keys and value types stay the same. The
     output is plain MCAP: ``mcap.reader.make_reader`` reads it (the tests check this).
