@@ -6,21 +6,31 @@ becomes one :class:`~rig.errors.DbcError` whose message is a single line naming
 the file and, where cantools tells, the line/column or the message.
 
 ``check_dbc`` then looks for what the rig needs beyond a parseable file: every
-message has a sender, a ``GenMsgCycleTime`` > 0 and the E2E profile 1 signals of
-docs/ARCHITECTURE.md (``<Message>_CRC`` 8 bits at start bit 0,
-``<Message>_Counter`` 4 bits at start bit 8, a unique ``E2E_DataID``); every
+message has a sender, a ``GenMsgCycleTime`` > 0 and E2E profile 1 protection laid
+out as :func:`e2e_layout` accepts it, with a unique ``E2E_DataID``; every
 physical signal has a unit and a min/max that its raw bits can represent; frame
-ids and signal names are unique; lengths fit classic CAN or CAN FD.
+ids and signal names are unique; lengths fit classic CAN or CAN FD. The command
+``rig dbc check FILE...`` (rig/cli/dbc.py) prints those problems.
 
-``main_check`` is the body of ``rig dbc check FILE...``.
+E2E layout rules (docs/ARCHITECTURE.md), the one place both ``check_dbc`` and
+``rig.e2e.e2e_spec`` take them from: a message is protected when it has
+``<Message>_CRC`` or ``<Message>_Counter``, and then it needs both, as in AUTOSAR
+E2E profile 1 with configurable offsets:
+
+* the CRC: 8 bits unsigned, scale 1, offset 0, filling one whole byte of the
+  payload (start bit 8k little-endian, or 8k+7 big-endian: the same byte k);
+  AUTOSAR ``CRCOffset`` = 8k;
+* the counter: 4 bits unsigned, scale 1, offset 0, filling one nibble (start bit
+  4n little-endian, or 4n+3 big-endian), in a byte other than the CRC's;
+  AUTOSAR ``CounterOffset`` = the bit of its LSB;
+* neither is multiplexed (both are in every frame), both lie inside the payload.
 """
 
 from __future__ import annotations
 
 import logging
 import re
-import sys
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 from pathlib import Path
@@ -33,11 +43,11 @@ from rig.errors import DbcError
 __all__ = [
     "CAN_FD_LENGTHS",
     "COUNTER_LENGTH",
-    "COUNTER_START_BIT",
     "CRC_LENGTH",
-    "CRC_START_BIT",
     "CYCLE_TIME_ATTRIBUTE",
     "E2E_DATA_ID_ATTRIBUTE",
+    "E2ELayout",
+    "E2ELayoutError",
     "Problem",
     "Severity",
     "check_dbc",
@@ -45,17 +55,15 @@ __all__ = [
     "crc_signal_name",
     "cycle_time_ms",
     "e2e_data_id",
+    "e2e_layout",
     "load_dbc",
-    "main_check",
 ]
 
 Severity = Literal["error", "warning"]
 
 CYCLE_TIME_ATTRIBUTE = "GenMsgCycleTime"
 E2E_DATA_ID_ATTRIBUTE = "E2E_DataID"
-CRC_START_BIT = 0
 CRC_LENGTH = 8
-COUNTER_START_BIT = 8
 COUNTER_LENGTH = 4
 E2E_DATA_ID_MAX = 0xFFFF
 
@@ -147,6 +155,149 @@ def e2e_data_id(message: Message) -> int:
             f'in message "{message.name}", but got {raw!r}.'
         )
     return value
+
+
+# --------------------------------------------------------------------------- E2E layout
+
+_CRC_RULE = (
+    f"{CRC_LENGTH} bits unsigned filling one byte (start bit 8k little-endian or 8k+7 "
+    "big-endian) with scale 1 and offset 0, not multiplexed"
+)
+_COUNTER_RULE = (
+    f"{COUNTER_LENGTH} bits unsigned filling one nibble (start bit 4n little-endian or 4n+3 "
+    "big-endian) with scale 1 and offset 0, not multiplexed"
+)
+
+
+class E2ELayoutError(DbcError):
+    """A message's E2E signals break the layout rules; one line, naming message and signal."""
+
+    def __init__(self, text: str, message_name: str, signal_name: str | None) -> None:
+        super().__init__(text)
+        self.message_name = message_name
+        #: the offending signal, None when the message lacks one of the pair
+        self.signal_name = signal_name
+
+
+@dataclass(frozen=True)
+class E2ELayout:
+    """Where E2E profile 1 protection sits in one message's payload (see :func:`e2e_layout`)."""
+
+    message: str
+    crc_signal: str
+    counter_signal: str
+    #: payload byte holding the CRC (AUTOSAR CRCOffset / 8)
+    crc_byte: int
+    #: payload bit of the counter's least significant bit, a multiple of 4 (AUTOSAR CounterOffset)
+    counter_bit: int
+
+    def __post_init__(self) -> None:
+        if self.crc_byte < 0:
+            raise E2ELayoutError(
+                f'Expected E2E CRC signal "{self.crc_signal}" in message "{self.message}" at '
+                f"byte 0 or later, but got byte {self.crc_byte}.",
+                self.message,
+                self.crc_signal,
+            )
+        if self.counter_bit < 0 or self.counter_bit % 4:
+            raise E2ELayoutError(
+                f'Expected E2E counter signal "{self.counter_signal}" in message "{self.message}" '
+                f"at a bit that is a multiple of 4, but got bit {self.counter_bit}.",
+                self.message,
+                self.counter_signal,
+            )
+        if self.counter_byte == self.crc_byte:
+            raise E2ELayoutError(
+                f'Expected E2E counter signal "{self.counter_signal}" in message "{self.message}" '
+                f"outside CRC byte {self.crc_byte}, but got bits {self.counter_bit}.."
+                f"{self.counter_bit + COUNTER_LENGTH - 1}.",
+                self.message,
+                self.counter_signal,
+            )
+
+    @property
+    def counter_byte(self) -> int:
+        """Payload byte holding the counter."""
+        return self.counter_bit // 8
+
+    @property
+    def counter_shift(self) -> int:
+        """0 when the counter is the low nibble of its byte, 4 when it is the high one."""
+        return self.counter_bit % 8
+
+    def check_fits(self, length: int) -> None:
+        """Raise E2ELayoutError unless CRC and counter lie inside a ``length``-byte payload."""
+        for what, name, byte in (
+            ("CRC", self.crc_signal, self.crc_byte),
+            ("counter", self.counter_signal, self.counter_byte),
+        ):
+            if byte >= length:
+                raise E2ELayoutError(
+                    f'Expected E2E {what} signal "{name}" in message "{self.message}" within the '
+                    f"{length}-byte payload, but got byte {byte}.",
+                    self.message,
+                    name,
+                )
+
+
+def _e2e_shape_ok(signal: Signal, length: int) -> bool:
+    return (
+        signal.length == length
+        and not signal.is_signed
+        and not signal.is_float
+        and signal.scale == 1
+        and signal.offset == 0
+        and not signal.multiplexer_ids
+    )
+
+
+def _e2e_shape_error(message: Message, what: str, signal: Signal, rule: str) -> E2ELayoutError:
+    muxed = ", multiplexed" if signal.multiplexer_ids else ""
+    return E2ELayoutError(
+        f'Expected E2E {what} signal "{signal.name}" in message "{message.name}" to be {rule}, '
+        f"but got {_shape(signal)}{muxed}.",
+        message.name,
+        signal.name,
+    )
+
+
+def e2e_layout(message: Message) -> E2ELayout | None:
+    """The E2E profile 1 layout of ``message``, or None when it has neither E2E signal.
+
+    The rules are in this module's docstring; ``rig.e2e.e2e_spec`` and
+    :func:`check_dbc` both take them from here. Raises :class:`E2ELayoutError`
+    (one line naming message, signal, rule and what it got) when only one of the
+    two signals exists or one breaks a rule.
+    """
+    signals = {signal.name: signal for signal in message.signals}
+    crc_name, counter_name = crc_signal_name(message), counter_signal_name(message)
+    crc, counter = signals.get(crc_name), signals.get(counter_name)
+    if crc is None and counter is None:
+        return None
+    if crc is None or counter is None:
+        present, missing = (crc_name, counter_name) if counter is None else (counter_name, crc_name)
+        raise E2ELayoutError(
+            f'Expected E2E signals "{crc_name}" and "{counter_name}" together in message '
+            f'"{message.name}" (E2E profile 1 needs both), but got only "{present}"; '
+            f'add "{missing}".',
+            message.name,
+            None,
+        )
+    little = crc.byte_order == "little_endian"
+    if not _e2e_shape_ok(crc, CRC_LENGTH) or crc.start % 8 != (0 if little else 7):
+        raise _e2e_shape_error(message, "CRC", crc, _CRC_RULE)
+    little = counter.byte_order == "little_endian"
+    if not _e2e_shape_ok(counter, COUNTER_LENGTH) or counter.start % 4 != (0 if little else 3):
+        raise _e2e_shape_error(message, "counter", counter, _COUNTER_RULE)
+    layout = E2ELayout(
+        message=message.name,
+        crc_signal=crc_name,
+        counter_signal=counter_name,
+        crc_byte=crc.start // 8,
+        counter_bit=counter.start if little else counter.start - (COUNTER_LENGTH - 1),
+    )
+    layout.check_fits(message.length)
+    return layout
 
 
 def _one_line(text: str, limit: int = 0) -> str:
@@ -449,37 +600,25 @@ class _Checker:
                     break
 
     def check_e2e_signals(self, message: Message) -> set[str]:
-        names: set[str] = set()
-        signals = {signal.name: signal for signal in message.signals}
-        for what, sig_name, start, length in (
-            ("CRC", crc_signal_name(message), CRC_START_BIT, CRC_LENGTH),
-            ("counter", counter_signal_name(message), COUNTER_START_BIT, COUNTER_LENGTH),
-        ):
-            signal = signals.get(sig_name)
-            if signal is None:
+        """E2E layout by :func:`e2e_layout`; every message must be protected. Returns the names."""
+        names = {signal.name for signal in message.signals} & {
+            crc_signal_name(message),
+            counter_signal_name(message),
+        }
+        try:
+            layout = e2e_layout(message)
+        except E2ELayoutError as exc:
+            self.add(message.name, exc.signal_name, str(exc))
+            return names
+        if layout is None:
+            for what, sig_name, rule in (
+                ("CRC", crc_signal_name(message), _CRC_RULE),
+                ("counter", counter_signal_name(message), _COUNTER_RULE),
+            ):
                 self.add(
                     message.name,
                     None,
-                    f'missing E2E {what} signal "{sig_name}" ({length} bits unsigned '
-                    f"little-endian at start bit {start}, docs/ARCHITECTURE.md)",
-                )
-                continue
-            names.add(sig_name)
-            good = (
-                signal.start == start
-                and signal.length == length
-                and signal.byte_order == "little_endian"
-                and not signal.is_signed
-                and not signal.is_float
-                and signal.scale == 1
-                and signal.offset == 0
-            )
-            if not good:
-                self.add(
-                    message.name,
-                    sig_name,
-                    f"Expected E2E {what} signal {length} bits unsigned little-endian at start "
-                    f"bit {start} with scale 1 and offset 0, but got {_shape(signal)}.",
+                    f'missing E2E {what} signal "{sig_name}" ({rule}; docs/ARCHITECTURE.md)',
                 )
         return names
 
@@ -574,40 +713,3 @@ def check_dbc(path_or_db: str | Path | Database, *, file: str | None = None) -> 
         database = load_dbc(path_or_db)
         name = file if file is not None else str(path_or_db)
     return _Checker(database, name).run()
-
-
-def _plural(count: int, word: str) -> str:
-    return f"{count} {word}" if count == 1 else f"{count} {word}s"
-
-
-def main_check(paths: Sequence[str]) -> int:
-    """``rig dbc check FILE...``: print problems one per line and a summary.
-
-    Returns 0 when there are no errors (warnings alone are fine), 1 otherwise.
-    """
-    if not paths:
-        print("rig dbc check: no DBC files given")
-        return 1
-    errors = warnings = 0
-    for path in paths:
-        try:
-            problems = check_dbc(path)
-        except DbcError as exc:
-            print(exc)
-            errors += 1
-            continue
-        for problem in problems:
-            print(problem)
-            if problem.is_error:
-                errors += 1
-            else:
-                warnings += 1
-    print(
-        f"{_plural(len(paths), 'DBC file')} checked: {_plural(errors, 'error')}, "
-        f"{_plural(warnings, 'warning')}"
-    )
-    return 1 if errors else 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main_check(sys.argv[1:]))

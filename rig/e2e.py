@@ -1,14 +1,18 @@
 """AUTOSAR E2E profile 1 protection (CRC8 SAE J1850 + 4-bit alive counter).
 
 The convention of docs/ARCHITECTURE.md: every protected message carries
-``<Message>_CRC`` (8 bits, byte 0) and ``<Message>_Counter`` (4 bits, start
-bit 8); the Data ID is the message attribute ``E2E_DataID`` or, when absent,
+``<Message>_CRC`` (8 bits filling one byte) and ``<Message>_Counter`` (4 bits
+filling one nibble of another byte), laid out as :func:`rig.dbc.e2e_layout`
+accepts them (the one place of those rules, shared with ``rig dbc check``); the
+Data ID is the message attribute ``E2E_DataID`` or, when absent,
 ``frame_id & 0xFFFF``. The CRC runs over the Data ID low byte, the Data ID high
-byte, then every payload byte except the CRC byte (P01, DataIDMode BOTH).
+byte, then every payload byte except the CRC byte, in order (P01, DataIDMode
+BOTH, any CRCOffset).
 
 * :func:`crc8_j1850` is the table-driven CRC (poly 0x1D; with the defaults
   init 0xFF / xor-out 0xFF it is CRC-8/SAE-J1850, check value 0x4B).
-* :func:`e2e_spec` reads a message's protection from its signals/attributes.
+* :func:`e2e_spec` reads a message's protection from its signals/attributes
+  (layout: :class:`rig.dbc.E2ELayout`).
 * :class:`E2ETransmitter` sets the counter (0..14, then 0 again; 15 is never
   sent), encodes with the compiled codec and writes the CRC computed from the
   encoded bytes.
@@ -32,13 +36,15 @@ from __future__ import annotations
 import enum
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from cantools.database.can import Message
-
-from rig.codec import CompiledMessage
-from rig.dbc import counter_signal_name, crc_signal_name, e2e_data_id
+from rig.dbc import E2ELayout, e2e_data_id, e2e_layout
 from rig.errors import DbcError
+
+if TYPE_CHECKING:
+    from cantools.database.can import Message
+
+    from rig.codec import CompiledMessage
 
 __all__ = [
     "COUNTER_MAX",
@@ -97,13 +103,10 @@ def crc8_j1850(
 
 @dataclass(frozen=True)
 class E2ESpec:
-    """E2E profile 1 protection of one message."""
+    """E2E profile 1 protection of one message: where (``layout``), Data ID, CRC parameters."""
 
-    message: str
+    layout: E2ELayout
     data_id: int
-    crc_signal: str
-    counter_signal: str
-    crc_byte: int
     counter_max: int = COUNTER_MAX
     crc_start: int = P01_CRC_START
     crc_xor_out: int = P01_CRC_XOR_OUT
@@ -118,6 +121,27 @@ class E2ESpec:
                 f'Expected E2E counter_max from 1 to 254 in message "{self.message}", but got '
                 f"{self.counter_max}."
             )
+
+    @property
+    def message(self) -> str:
+        return self.layout.message
+
+    @property
+    def crc_signal(self) -> str:
+        return self.layout.crc_signal
+
+    @property
+    def counter_signal(self) -> str:
+        return self.layout.counter_signal
+
+    @property
+    def crc_byte(self) -> int:
+        return self.layout.crc_byte
+
+    def counter_expression(self) -> str:
+        """Python expression of the counter's raw value in frame ``d``."""
+        layout = self.layout
+        return f"(d[{layout.counter_byte}] >> {layout.counter_shift}) & 15"
 
     def crc_expression(self, length: int) -> str:
         """Python expression of the CRC of frame ``d`` (unrolled, Data ID folded in)."""
@@ -146,82 +170,27 @@ class E2ESpec:
         return crc8_j1850(head + payload, self.crc_start, self.crc_xor_out)
 
 
-def _byte_aligned_byte(message: CompiledMessage, name: str) -> int:
-    sig = message.signal(name)
-    if (
-        sig.length != 8
-        or sig.is_signed
-        or sig.is_float
-        or sig.scale != 1
-        or sig.offset != 0
-        or (sig.byte_order == "little_endian" and sig.start % 8 != 0)
-        or (sig.byte_order == "big_endian" and sig.start % 8 != 7)
-    ):
-        raise DbcError(
-            f'Expected E2E CRC signal "{name}" of message "{message.name}" to be 8 bits unsigned, '
-            f"byte-aligned, scale 1 offset 0, but got start bit {sig.start}, {sig.length} bits "
-            f"{sig.byte_order}{' signed' if sig.is_signed else ''}, scale {sig.scale} offset {sig.offset}."
-        )
-    return int(sig.start) // 8
-
-
-def _counter_expression(message: CompiledMessage, name: str) -> str:
-    """Python expression of the counter signal's raw value in frame ``d``."""
-    sig = message.signal(name)
-    if sig.is_signed or sig.is_float or sig.scale != 1 or sig.offset != 0 or sig.length != 4:
-        raise DbcError(
-            f'Expected E2E counter signal "{name}" of message "{message.name}" to be 4 bits unsigned, '
-            f"scale 1 offset 0, but got {sig.length} bits{' signed' if sig.is_signed else ''}, "
-            f"scale {sig.scale} offset {sig.offset}."
-        )
-    mask = (1 << sig.length) - 1
-    length = message.length
-    if sig.byte_order == "little_endian":
-        start = int(sig.start)
-        if start // 8 == (start + sig.length - 1) // 8:
-            return f"(d[{start // 8}] >> {start % 8}) & {mask}"
-        return f"(int.from_bytes(d[:{length}], 'little') >> {start}) & {mask}"
-    network = 8 * (sig.start // 8) + 7 - sig.start % 8
-    if network // 8 == (network + sig.length - 1) // 8:
-        return f"(d[{network // 8}] >> {8 - network % 8 - sig.length}) & {mask}"
-    return f"(int.from_bytes(d[:{length}], 'big') >> {8 * length - network - sig.length}) & {mask}"
-
-
 def e2e_spec(message: CompiledMessage, db_message: Message | None = None) -> E2ESpec | None:
     """The E2E protection of ``message``, or None when it has no ``<Msg>_CRC``/``<Msg>_Counter``.
 
-    The Data ID comes from ``db_message`` (default: the message the codec was
-    compiled from): attribute ``E2E_DataID``, else ``frame_id & 0xFFFF``.
-    Raises DbcError when only one of the two signals exists or one is malformed.
+    The layout is :func:`rig.dbc.e2e_layout` of the message the codec was
+    compiled from; the Data ID comes from ``db_message`` (default: that same
+    message): attribute ``E2E_DataID``, else ``frame_id & 0xFFFF``. Raises
+    DbcError (:class:`rig.dbc.E2ELayoutError` for the layout) when only one of
+    the two signals exists or one breaks the layout rules.
     """
-    crc_name = crc_signal_name(message.name)
-    counter_name = counter_signal_name(message.name)
-    has_crc = crc_name in message.signal_names
-    has_counter = counter_name in message.signal_names
-    if not has_crc and not has_counter:
+    source = message.cantools_message
+    layout = e2e_layout(source)
+    if layout is None:
         return None
-    if not (has_crc and has_counter):
-        missing = counter_name if has_crc else crc_name
-        raise DbcError(
-            f'Message "{message.name}" has E2E signal "{crc_name if has_crc else counter_name}" '
-            f'but no "{missing}"; E2E profile 1 needs both.'
-        )
-    crc_byte = _byte_aligned_byte(message, crc_name)
-    _counter_expression(message, counter_name)  # validates the counter signal
-    source = db_message if db_message is not None else message.cantools_message
-    return E2ESpec(
-        message=message.name,
-        data_id=e2e_data_id(source),
-        crc_signal=crc_name,
-        counter_signal=counter_name,
-        crc_byte=crc_byte,
-    )
+    return E2ESpec(layout, e2e_data_id(db_message if db_message is not None else source))
 
 
 class E2ETransmitter:
     """Protects the frames of one TX message: counter 0..counter_max cycling, CRC."""
 
     def __init__(self, message: CompiledMessage, spec: E2ESpec) -> None:
+        spec.layout.check_fits(message.length)
         self.message = message
         self.spec = spec
         #: the counter value the next frame carries
@@ -254,6 +223,7 @@ class E2EReceiver:
     def __init__(
         self, message: CompiledMessage, spec: E2ESpec, *, max_delta_counter: int = 1
     ) -> None:
+        spec.layout.check_fits(message.length)
         if not 1 <= max_delta_counter <= spec.counter_max:
             raise DbcError(
                 f'Expected max_delta_counter from 1 to {spec.counter_max} for message "{message.name}", '
@@ -271,7 +241,7 @@ class E2EReceiver:
             "def crc_counter(d):\n"
             f"    if {spec.crc_expression(message.length)} != d[{spec.crc_byte}]:\n"
             "        return -1\n"
-            f"    return {_counter_expression(message, spec.counter_signal)}\n"
+            f"    return {spec.counter_expression()}\n"
         )
         ns: dict[str, Any] = {"T": CRC8_TABLE}
         exec(compile(self.source, f"<rig.e2e {message.name}.check>", "exec"), ns)

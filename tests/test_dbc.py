@@ -13,15 +13,18 @@ import cantools
 import pytest
 from cantools.database.can import Database, Message
 
+from rig.cli import main
+from rig.cli.dbc import check
 from rig.dbc import (
+    E2ELayoutError,
     Problem,
     check_dbc,
     counter_signal_name,
     crc_signal_name,
     cycle_time_ms,
     e2e_data_id,
+    e2e_layout,
     load_dbc,
-    main_check,
 )
 from rig.errors import ConfigError, DbcError
 
@@ -439,12 +442,29 @@ _VARIANTS: dict[str, tuple[tuple[str, str], str | None, tuple[str, ...]]] = {
         ("8 bits unsigned", "but got 8 bits signed"),
     ),
     "counter_shape": (
-        (
-            'VCU_Test_Counter : 8|4@1+ (1,0) [0|15] "" RIG\n SG_ Mode : 12|4@1+',
-            'VCU_Test_Counter : 12|4@1+ (1,0) [0|15] "" RIG\n SG_ Mode : 8|4@1+',
-        ),
+        ("VCU_Test_Counter : 8|4@1+", "VCU_Test_Counter : 38|4@1+"),
         "VCU_Test_Counter",
-        ("4 bits unsigned", "start bit 8", "but got 4 bits unsigned little-endian at start bit 12"),
+        (
+            "4 bits unsigned filling one nibble",
+            "but got 4 bits unsigned little-endian at start bit 38",
+        ),
+    ),
+    "crc_not_byte_aligned": (
+        (
+            'VCU_Test_CRC : 0|8@1+ (1,0) [0|255] "" RIG',
+            'VCU_Test_CRC : 36|8@1+ (1,0) [0|255] "" RIG\n'
+            ' SG_ Spare : 0|8@1+ (1,0) [0|255] "-" RIG',
+        ),
+        "VCU_Test_CRC",
+        (
+            "8 bits unsigned filling one byte",
+            "but got 8 bits unsigned little-endian at start bit 36",
+        ),
+    ),
+    "counter_missing": (
+        ('VCU_Test_Counter : 8|4@1+ (1,0) [0|15] "" RIG', 'Spare : 8|4@1+ (1,0) [0|15] "-" RIG'),
+        None,
+        ('"VCU_Test_CRC" and "VCU_Test_Counter" together', 'add "VCU_Test_Counter"'),
     ),
     "no_sender": (("8 VCU\n", "8 Vector__XXX\n"), None, ("no sender",)),
     "zero_cycle_time": (
@@ -482,6 +502,42 @@ def test_check_variants(tmp_path: Path, case: str) -> None:
     problem = problems[0]
     assert (problem.message, problem.signal) == ("VCU_Test", signal)
     _assert_one_line(str(problem), str(path), 'message "VCU_Test"', *needles)
+
+
+def test_e2e_at_other_offsets_checks_clean(tmp_path: Path) -> None:
+    """AUTOSAR P01 offsets: CRC in the last byte (Motorola), counter in byte 0's high nibble."""
+    text = (
+        _BASE.replace("VCU_Test_CRC : 0|8@1+", "VCU_Test_CRC : 63|8@0+")
+        .replace("VCU_Test_Counter : 8|4@1+", "VCU_Test_Counter : 4|4@1+")
+        .replace("SG_ Mode : 12|4@1+", "SG_ Mode : 0|4@1+")
+    )
+    path = _write(tmp_path, text)
+    assert check_dbc(path) == []
+    layout = e2e_layout(load_dbc(path).get_message_by_name("VCU_Test"))
+    assert layout is not None
+    assert (layout.crc_byte, layout.counter_bit, layout.counter_byte, layout.counter_shift) == (
+        7,
+        4,
+        0,
+        4,
+    )
+
+
+def test_e2e_layout_error_names_message_and_signal() -> None:
+    db = cantools.database.load_string(
+        _BASE.replace("Counter : 8|4@1+ (1,0) [0|15]", "Counter : 8|4@1- (1,0) [0|7]"),
+        database_format="dbc",
+    )
+    assert isinstance(db, Database)
+    message = db.get_message_by_name("VCU_Test")
+    with pytest.raises(E2ELayoutError) as info:
+        e2e_layout(message)
+    assert isinstance(info.value, DbcError)
+    assert (info.value.message_name, info.value.signal_name) == ("VCU_Test", "VCU_Test_Counter")
+    problems = _errors(check_dbc(db, file="mem.dbc"))
+    assert [(p.message, p.signal, p.text) for p in problems] == [
+        ("VCU_Test", "VCU_Test_Counter", str(info.value))
+    ]
 
 
 def test_duplicate_frame_ids_and_data_ids(tmp_path: Path) -> None:
@@ -526,19 +582,19 @@ def test_missing_comments_and_receivers_are_warnings(tmp_path: Path) -> None:
     assert {p.text for p in problems} == {"has no receivers", "has no comment (CM_ SG_)"}
 
 
-# --------------------------------------------------------------------------- main_check
+# --------------------------------------------------------------------------- rig dbc check
 
 
-def test_main_check_project_files(capsys: pytest.CaptureFixture[str]) -> None:
-    assert main_check([str(p) for p in PROJECT_DBCS]) == 0
+def test_cli_check_project_files(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["dbc", "check", *(str(p) for p in PROJECT_DBCS)]) == 0
     out = capsys.readouterr().out.splitlines()
     assert out == ["2 DBC files checked: 0 errors, 0 warnings"]
 
 
-def test_main_check_bad_files(capsys: pytest.CaptureFixture[str]) -> None:
+def test_cli_check_bad_files(capsys: pytest.CaptureFixture[str]) -> None:
     bad = sorted(str(p) for p in DATA.glob("bad_*.dbc"))
     assert len(bad) >= 5
-    assert main_check([str(FHEV), *bad]) == 1
+    assert main(["dbc", "check", str(FHEV), *bad]) == 1
     lines = capsys.readouterr().out.splitlines()
     summary = lines.pop()
     assert summary.startswith(f"{len(bad) + 1} DBC files checked: ")
@@ -546,11 +602,11 @@ def test_main_check_bad_files(capsys: pytest.CaptureFixture[str]) -> None:
     assert lines and all(any(line.startswith(f"{b}: ") for b in bad) for line in lines), lines
 
 
-def test_main_check_warnings_only_exit_zero(
+def test_cli_check_warnings_only_exit_zero(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     path = _write(tmp_path, _BASE.replace('CM_ BO_ 256 "Test message.";\n', ""))
-    assert main_check([str(path)]) == 0
+    assert main(["dbc", "check", str(path)]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert lines == [
         f'{path}: message "VCU_Test": warning: has no comment (CM_ BO_)',
@@ -558,14 +614,16 @@ def test_main_check_warnings_only_exit_zero(
     ]
 
 
-def test_main_check_missing_file_and_no_files(
+def test_cli_check_missing_file_and_no_files(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     missing = str(tmp_path / "missing.dbc")
-    assert main_check([missing]) == 1
+    assert main(["dbc", "check", missing]) == 1
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith(f"{missing}: cannot read DBC file")
-    assert main_check([]) == 1
+    assert lines[1] == "1 DBC file checked: 1 error, 0 warnings"
+    assert check([]) == 1  # the CLI itself needs a file (argparse); the function says so too
+    assert capsys.readouterr().out == "rig dbc check: no DBC files given\n"
 
 
 def test_undefined_attribute_names_line_and_attribute(tmp_path: Path) -> None:

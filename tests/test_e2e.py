@@ -1,4 +1,5 @@
-"""rig.e2e: CRC8 SAE J1850, E2E profile 1 protect/check and every receiver status."""
+"""rig.e2e: CRC8 SAE J1850, E2E profile 1 protect/check and every receiver status; the layout
+rules shared with rig dbc check (rig.dbc.e2e_layout)."""
 
 from __future__ import annotations
 
@@ -10,6 +11,7 @@ import pytest
 from cantools.database.can import Database, Message, Signal
 
 from rig.codec import CompiledMessage, compile_database, compile_message
+from rig.dbc import E2ELayout, E2ELayoutError, check_dbc
 from rig.e2e import (
     CRC8_TABLE,
     E2EReceiver,
@@ -107,7 +109,7 @@ def test_crc_table_matches_bitwise() -> None:
     for _ in range(2000):
         data = rnd.randbytes(rnd.randint(0, 70))
         data_id = rnd.randrange(0x10000)
-        spec = E2ESpec("M", data_id, "M_CRC", "M_Counter", crc_byte=0)
+        spec = E2ESpec(E2ELayout("M", "M_CRC", "M_Counter", crc_byte=0, counter_bit=8), data_id)
         expected = reference_crc(data_id, data)
         assert spec.crc(data) == expected
         if data:
@@ -116,7 +118,7 @@ def test_crc_table_matches_bitwise() -> None:
 
 def test_spec_from_dbc(db: Database, cmd: CompiledMessage) -> None:
     spec = e2e_spec(cmd, db.get_message_by_name("Cmd"))
-    assert spec == E2ESpec("Cmd", 4660, "Cmd_CRC", "Cmd_Counter", 0)
+    assert spec == E2ESpec(E2ELayout("Cmd", "Cmd_CRC", "Cmd_Counter", 0, 8), 4660)
     assert e2e_spec(cmd) == spec  # Data ID from the message the codec was compiled from
     cdb = compile_database(db)
     no_id = e2e_spec(cdb.get_message_by_name("NoId"))
@@ -246,7 +248,7 @@ def test_crc_error_on_every_flipped_bit(cmd: CompiledMessage) -> None:
 def test_data_id_is_covered(db: Database, cmd: CompiledMessage) -> None:
     spec = e2e_spec(cmd)
     assert spec is not None
-    other = E2ESpec("Cmd", spec.data_id ^ 0x0100, "Cmd_CRC", "Cmd_Counter", 0)
+    other = E2ESpec(spec.layout, spec.data_id ^ 0x0100)
     frame = E2ETransmitter(cmd, spec).encode(VALUES)
     assert E2EReceiver(cmd, other).check(frame) is E2EStatus.CRC_ERROR
     assert E2EReceiver(cmd, spec).check(memoryview(frame)) is E2EStatus.INITIAL
@@ -255,7 +257,7 @@ def test_data_id_is_covered(db: Database, cmd: CompiledMessage) -> None:
 def test_zero_start_variant(cmd: CompiledMessage) -> None:
     spec = e2e_spec(cmd)
     assert spec is not None
-    zero = E2ESpec("Cmd", spec.data_id, "Cmd_CRC", "Cmd_Counter", 0, crc_start=0, crc_xor_out=0)
+    zero = E2ESpec(spec.layout, spec.data_id, crc_start=0, crc_xor_out=0)
     frame = E2ETransmitter(cmd, zero).encode(VALUES)
     head = bytes((spec.data_id & 0xFF, spec.data_id >> 8))
     assert frame[0] == crc8_j1850(head + frame[1:], 0, 0)
@@ -282,22 +284,174 @@ def test_repo_dbcs_round_trip(path: Path) -> None:
             assert rx.check(tx.encode(values)) is E2EStatus.OK
 
 
-@pytest.mark.parametrize(
-    ("start", "byte_order"),
-    [(8, "little_endian"), (14, "little_endian"), (11, "big_endian"), (9, "big_endian")],
-)
-def test_counter_layouts(start: int, byte_order: str) -> None:
-    """Counter inside one byte or across two, Intel and Motorola; CRC byte 0 or Motorola byte 3."""
-    for crc in (Signal("Lay_CRC", 0, 8), Signal("Lay_CRC", 31, 8, byte_order="big_endian")):
-        counter = Signal("Lay_Counter", start, 4, byte_order=byte_order)  # type: ignore[arg-type]
-        value = Signal("Value", 40, 16)
-        cm = compile_message(Message(0x55, "Lay", 8, [crc, counter, value]))
-        spec = e2e_spec(cm)
-        assert spec is not None and spec.crc_byte == (0 if crc.start == 0 else 3)
-        tx = E2ETransmitter(cm, spec)
-        rx = E2EReceiver(cm, spec)
-        for i in range(20):
-            frame = tx.encode({"Value": 1000 + i})
-            assert frame[spec.crc_byte] == spec.crc(frame)
-            assert cm.decode(frame)["Lay_Counter"] == i % 15
-            assert rx.check(frame) is (E2EStatus.INITIAL if i == 0 else E2EStatus.OK)
+# --------------------------------------------------------------------------- layouts
+
+_LAYOUT_DBC = """VERSION ""
+
+NS_ :
+
+BS_:
+
+BU_: VCU RIG
+
+BO_ 256 Lay: 8 VCU
+{signals}
+
+CM_ BO_ 256 "Layout case.";
+BA_DEF_ BO_  "GenMsgCycleTime" INT 0 65535;
+BA_DEF_ BO_  "E2E_DataID" INT 0 65535;
+BA_DEF_DEF_  "GenMsgCycleTime" 0;
+BA_DEF_DEF_  "E2E_DataID" 0;
+BA_ "GenMsgCycleTime" BO_ 256 10;
+BA_ "E2E_DataID" BO_ 256 4096;
+"""
+
+_CRC = ' SG_ Lay_CRC : 0|8@1+ (1,0) [0|255] "" RIG'
+_COUNTER = ' SG_ Lay_Counter : 8|4@1+ (1,0) [0|15] "" RIG'
+_VALUE = ' SG_ Value : 48|8@1+ (1,0) [0|200] "V" RIG'
+
+# case -> (CRC line or None, counter line or None, (crc_byte, counter_bit) when accepted)
+LAYOUTS: dict[str, tuple[str | None, str | None, tuple[int, int] | None]] = {
+    "standard": (_CRC, _COUNTER, (0, 8)),
+    "crc_byte_3_counter_high_nibble": (
+        _CRC.replace("0|8@1+", "24|8@1+"),
+        _COUNTER.replace("8|4@1+", "12|4@1+"),
+        (3, 12),
+    ),
+    "crc_last_byte_motorola_counter_motorola": (
+        _CRC.replace("0|8@1+", "63|8@0+"),
+        _COUNTER.replace("8|4@1+", "11|4@0+"),
+        (7, 8),
+    ),
+    "counter_high_nibble_motorola": (_CRC, _COUNTER.replace("8|4@1+", "15|4@0+"), (0, 12)),
+    "counter_before_crc": (
+        _CRC.replace("0|8@1+", "40|8@1+"),
+        _COUNTER.replace("8|4@1+", "4|4@1+"),
+        (5, 4),
+    ),
+    "crc_not_byte_aligned": (_CRC.replace("0|8@1+", "4|8@1+"), _COUNTER.replace("8|", "16|"), None),
+    "crc_motorola_not_byte_aligned": (
+        _CRC.replace("0|8@1+", "3|8@0+"),
+        _COUNTER.replace("8|", "16|"),
+        None,
+    ),
+    "crc_signed": (_CRC.replace("@1+ (1,0) [0|255]", "@1- (1,0) [0|127]"), _COUNTER, None),
+    "crc_scaled": (_CRC.replace("(1,0)", "(2,0)"), _COUNTER, None),
+    "crc_offset": (_CRC.replace("(1,0) [0|255]", "(1,1) [1|256]"), _COUNTER, None),
+    "crc_16_bits": (_CRC.replace("0|8@1+", "0|16@1+"), _COUNTER.replace("8|", "16|"), None),
+    "counter_across_bytes": (_CRC, _COUNTER.replace("8|4@1+", "14|4@1+"), None),
+    "counter_motorola_across_bytes": (_CRC, _COUNTER.replace("8|4@1+", "9|4@0+"), None),
+    "counter_not_on_a_nibble": (_CRC, _COUNTER.replace("8|4@1+", "9|4@1+"), None),
+    "counter_3_bits": (_CRC, _COUNTER.replace("8|4@1+ (1,0) [0|15]", "8|3@1+ (1,0) [0|7]"), None),
+    "counter_signed": (_CRC, _COUNTER.replace("@1+ (1,0) [0|15]", "@1- (1,0) [0|7]"), None),
+    "crc_multiplexed": (
+        _CRC.replace("Lay_CRC :", "Lay_CRC m0 :")
+        + '\n SG_ Sel M : 32|8@1+ (1,0) [0|3] "mode" RIG',
+        _COUNTER,
+        None,
+    ),
+    "crc_only": (_CRC, None, None),
+    "counter_only": (None, _COUNTER, None),
+}
+
+
+def _layout_database(case: str) -> Database:
+    crc, counter, _ = LAYOUTS[case]
+    lines = [line for line in (crc, counter, _VALUE) if line is not None]
+    text = _LAYOUT_DBC.format(signals="\n".join(lines))
+    database = cantools.database.load_string(text, database_format="dbc", strict=False)
+    assert isinstance(database, Database)
+    return database
+
+
+@pytest.mark.parametrize("case", sorted(LAYOUTS))
+def test_checker_and_e2e_spec_agree_on_layouts(case: str) -> None:
+    """rig dbc check and e2e_spec accept the same layouts and reject the others with one text."""
+    accepted = LAYOUTS[case][2]
+    database = _layout_database(case)
+    errors = [p.text for p in check_dbc(database, file="lay.dbc") if p.is_error]
+    message = compile_database(database).get_message_by_name("Lay")
+    if accepted is not None:
+        spec = e2e_spec(message)
+        assert spec is not None
+        assert (spec.layout.crc_byte, spec.layout.counter_bit) == accepted
+        assert errors == []
+    else:
+        with pytest.raises(DbcError) as info:
+            e2e_spec(message)
+        text = str(info.value)
+        assert "\n" not in text and '"Lay"' in text
+        assert errors == [text]
+
+
+def test_unprotected_message_no_spec_but_checker_error() -> None:
+    """Neither signal: e2e_spec reads an unprotected message; rig dbc check demands protection."""
+    database = cantools.database.load_string(
+        _LAYOUT_DBC.format(signals=_VALUE), database_format="dbc", strict=False
+    )
+    assert isinstance(database, Database)
+    assert e2e_spec(compile_database(database).get_message_by_name("Lay")) is None
+    errors = [p.text for p in check_dbc(database) if p.is_error]
+    assert len(errors) == 2
+    assert '"Lay_CRC"' in errors[0] and '"Lay_Counter"' in errors[1]
+
+
+def test_counter_inside_the_crc_byte_is_rejected() -> None:
+    with pytest.raises(E2ELayoutError) as info:
+        E2ELayout("M", "M_CRC", "M_Counter", crc_byte=2, counter_bit=20)
+    assert info.value.signal_name == "M_Counter" and "CRC byte 2" in str(info.value)
+    with pytest.raises(E2ELayoutError):
+        E2ELayout("M", "M_CRC", "M_Counter", crc_byte=0, counter_bit=10)  # not on a nibble
+    # the checker on a (non-strict) DBC with the counter in the CRC's byte
+    database = cantools.database.load_string(
+        _LAYOUT_DBC.format(signals=f"{_CRC}\n{_COUNTER.replace('8|4@1+', '4|4@1+')}"),
+        database_format="dbc",
+        strict=False,
+    )
+    assert isinstance(database, Database)
+    texts = [p.text for p in check_dbc(database) if p.is_error]
+    assert any("outside CRC byte 0" in t for t in texts), texts
+
+
+def test_layout_must_fit_the_message() -> None:
+    layout = E2ELayout("Cmd", "Cmd_CRC", "Cmd_Counter", crc_byte=9, counter_bit=8)
+    cm = compile_message(
+        Message(0x55, "Cmd", 8, [Signal("Cmd_CRC", 0, 8), Signal("Cmd_Counter", 8, 4)])
+    )
+    with pytest.raises(DbcError, match="8-byte payload, but got byte 9"):
+        E2ETransmitter(cm, E2ESpec(layout, 1))
+    with pytest.raises(DbcError, match="8-byte payload"):
+        E2EReceiver(cm, E2ESpec(layout, 1))
+
+
+_GOOD = sorted(case for case, (_, _, accepted) in LAYOUTS.items() if accepted is not None)
+
+
+@pytest.mark.parametrize("case", _GOOD)
+def test_accepted_layouts_protect_and_check(case: str) -> None:
+    """CRC at any byte, counter at any nibble: AUTOSAR P01's CRC, the counter, every bit covered."""
+    cm = compile_database(_layout_database(case)).get_message_by_name("Lay")
+    spec = e2e_spec(cm)
+    assert spec is not None
+    k = spec.crc_byte
+    tx = E2ETransmitter(cm, spec)
+    rx = E2EReceiver(cm, spec)
+    frames = []
+    for i in range(20):
+        frame = tx.encode({"Value": 100 + i})
+        frames.append(frame)
+        assert frame[k] == reference_crc(spec.data_id, frame, crc_byte=k)
+        decoded = cm.decode(frame)
+        assert decoded["Lay_Counter"] == i % 15 and decoded["Lay_CRC"] == frame[k]
+        assert decoded["Value"] == 100 + i
+        assert rx.check(frame) is (E2EStatus.INITIAL if i == 0 else E2EStatus.OK)
+    frame = frames[-1]
+    for bit in range(8 * len(frame)):
+        check = E2EReceiver(cm, spec)
+        corrupted = bytearray(frame)
+        corrupted[bit // 8] ^= 1 << (bit % 8)
+        assert check.check(corrupted) is E2EStatus.CRC_ERROR, bit
+    if k != 0:  # the CRC of a byte-0 layout written where this one expects it is not accepted
+        wrong = bytearray(frame)
+        wrong[k] = reference_crc(spec.data_id, bytes(frame), crc_byte=0)
+        assert E2EReceiver(cm, spec).check(wrong) is E2EStatus.CRC_ERROR

@@ -1,8 +1,16 @@
-"""``rig dbc check FILE ...``: is a DBC fit for rig use?"""
+"""``rig dbc check FILE ...``: is a DBC fit for rig use?
+
+The checks are the library's (:func:`rig.dbc.check_dbc`); this command prints
+each problem on one line, then a summary, and exits 0 when there are no errors
+(warnings alone are fine), 1 otherwise.
+"""
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Sequence
+
+from rig.errors import DbcError
 
 
 def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -13,6 +21,40 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
 
 
 def _check(args: argparse.Namespace) -> int:
-    from rig.dbc import main_check
+    return check(args.files)
 
-    return main_check(args.files)
+
+def _plural(count: int, word: str) -> str:
+    return f"{count} {word}" if count == 1 else f"{count} {word}s"
+
+
+def check(paths: Sequence[str]) -> int:
+    """``rig dbc check FILE...``: print problems one per line and a summary.
+
+    A file that cannot be loaded counts as one error (its one-line DbcError is
+    printed). Returns 0 when there are no errors, 1 otherwise (also for no files).
+    """
+    from rig.dbc import check_dbc  # cantools: imported when the command runs, not for --help
+
+    if not paths:
+        print("rig dbc check: no DBC files given")
+        return 1
+    errors = warnings = 0
+    for path in paths:
+        try:
+            problems = check_dbc(path)
+        except DbcError as exc:
+            print(exc)
+            errors += 1
+            continue
+        for problem in problems:
+            print(problem)
+            if problem.is_error:
+                errors += 1
+            else:
+                warnings += 1
+    print(
+        f"{_plural(len(paths), 'DBC file')} checked: {_plural(errors, 'error')}, "
+        f"{_plural(warnings, 'warning')}"
+    )
+    return 1 if errors else 0
