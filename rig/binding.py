@@ -478,12 +478,19 @@ def plan_run(
         duration_ns=duration_ns if duration_ns is not None else config.duration_ns,
     )
     for fc in config.faults:
-        check_fault(plan, fc.fault, fc.where)
+        check_fault(plan, fc.fault, fc.where, fc.role)
     return RunPlan(**{**{f: getattr(plan, f) for f in plan.__dataclass_fields__}, "faults": tuple(config.faults)})
 
 
-def fault_roles(plan: RunPlan, fault: Fault) -> tuple[str, ...]:
-    """The roles of this process where ``fault`` acts: the sender's role, else the gateway roles."""
+def fault_roles(plan: RunPlan, fault: Fault, role: str | None = None) -> tuple[str, ...]:
+    """The roles of this process where ``fault`` acts: ``role`` if given (a sender of the message or
+    a gateway), else the sender's role, else the gateway roles."""
+    if role is not None:
+        rp = plan.role(role)
+        sends = any(t.name == fault.message for t in rp.tx) or (
+            isinstance(fault, Silent) and fault.sender is not None and (
+                fault.sender == role or any(fault.sender in (t.db_message.senders or ()) for t in rp.tx)))
+        return (role,) if rp.gateway is not None or sends else ()
     if isinstance(fault, Silent) and fault.sender:
         hit = [r.name for r in plan.roles if r.name == fault.sender
                or any(fault.sender in (t.db_message.senders or ()) for t in r.tx)]
@@ -492,7 +499,7 @@ def fault_roles(plan: RunPlan, fault: Fault) -> tuple[str, ...]:
     return tuple(senders) or tuple(r.name for r in plan.roles if r.gateway is not None)
 
 
-def check_fault(plan: RunPlan, fault: Fault, where: str) -> tuple[str, ...]:
+def check_fault(plan: RunPlan, fault: Fault, where: str, role: str | None = None) -> tuple[str, ...]:
     """Check ``fault`` against the DBCs and the roles run here; the roles where it acts.
 
     Raises one ConfigError line when it could never act: an unknown message or signal, a value out
@@ -513,9 +520,12 @@ def check_fault(plan: RunPlan, fault: Fault, where: str) -> tuple[str, ...]:
         target = FaultTarget(name, {s.name: signal_range(dbm, s.name) for s in dbm.signals},
                              (spec.crc_signal, spec.counter_signal) if spec else (), spec is not None)
         fault.check(target, where)
-    roles = fault_roles(plan, fault)
+    if role is not None and role not in plan.role_names:
+        raise ConfigError(f'{where}.role: unknown role "{role}" (run here: {", ".join(plan.role_names)}).')
+    roles = fault_roles(plan, fault, role)
     if not roles:
         what = f'sender "{fault.sender}"' if isinstance(fault, Silent) and fault.sender else f'message "{fault.message}"'
-        raise ConfigError(f"{where}: no role run here ({', '.join(plan.role_names)}) sends {what}, and no gateway "
-                          "role forwards it; the fault could never act.")
+        who = f'role "{role}"' if role is not None else f"no role run here ({', '.join(plan.role_names)})"
+        raise ConfigError(f"{where}: {who} sends {what}, and {'it is no gateway' if role else 'no gateway role forwards it'}; "
+                          "the fault could never act.")
     return roles

@@ -100,6 +100,7 @@ class FaultConfig:
     from_ns: int
     to_ns: int | None
     where: str
+    role: str | None = None  # where it acts (default: the sender's role, else the gateways)
 
     @property
     def message(self) -> str | None:
@@ -317,8 +318,10 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
         to_ns = None if fd.get("to_s") is None else round(_number(fd, "to_s", fw, 0.0, minimum=0.0) * 1e9)
         _expect(to_ns is None or to_ns > from_ns, f"{fw}.to_s",
                 f"expected a value greater than from_s {from_ns / 1e9:g}, but got {(to_ns or 0) / 1e9:g}.")
-        params = {str(k): v for k, v in fd.items() if k not in ("action", "from_s", "to_s")}
-        faults.append(FaultConfig(make_fault(str(action), params, fw), from_ns, to_ns, fw))
+        params = {str(k): v for k, v in fd.items() if k not in ("action", "from_s", "to_s", "role")}
+        frole = fd.get("role")
+        _expect(frole is None or isinstance(frole, str), f"{fw}.role", f"must name a role, but got {frole!r}.")
+        faults.append(FaultConfig(make_fault(str(action), params, fw), from_ns, to_ns, fw, frole))
 
     return RigConfig(
         path=path, text=text, name=name, description=str(doc.get("description", "")),

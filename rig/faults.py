@@ -209,7 +209,7 @@ class CounterFreeze(Fault):
 
     def counter(self, counter: int, state: dict[str, Any]) -> tuple[int, int]:
         frozen = int(state.setdefault("frozen", counter))
-        return frozen, frozen
+        return frozen, frozen + 1  # after the clear the sequence goes on from the frozen value
 
 
 @dataclass(frozen=True)

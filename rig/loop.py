@@ -316,7 +316,7 @@ class Rig:
             self._open_sinks(log_path, sinks)
             self.view = self._make_view()
             for fc in plan.faults:
-                self.inject(fc.fault, at_ns=fc.from_ns, until_ns=fc.to_ns, where=fc.where)
+                self.inject(fc.fault, at_ns=fc.from_ns, until_ns=fc.to_ns, role=fc.role, where=fc.where.split(': ', 1)[-1])
         except BaseException:
             self.close()
             raise
@@ -469,26 +469,28 @@ class Rig:
 
     # ------------------------------------------------------------------ faults
     def inject(self, fault: Fault, *, at_ns: int | None = None, until_ns: int | None = None,
-               where: str = "inject") -> FaultHandle:
+               role: str | None = None, where: str = "inject") -> FaultHandle:
         """Start ``fault`` at ``at_ns`` (schedule time; default: the next cycle) until ``until_ns``
-        or the handle's ``clear()``. Raises ConfigError when it could never act."""
-        roles = check_fault(self.plan, fault, f"{self.config.path}: {where}")
+        or the handle's ``clear()``, in ``role`` (default: the message's sender here, else the
+        gateway roles). Raises ConfigError when it could never act."""
+        roles = check_fault(self.plan, fault, f"{self.config.path}: {where}", role)
         start = self.t_ns if at_ns is None else at_ns
         if until_ns is not None and until_ns <= start:
             raise ConfigError(f"{self.config.path}: {where}: expected until_ns greater than {start}, but got {until_ns}.")
         handle = FaultHandle(fault, start, until_ns, roles, _clear=self._clear_fault)
         sender = getattr(fault, "sender", None)
-        for role in self._roles:
-            if role.name not in roles:
+        for r in self._roles:
+            if r.name not in roles:
                 continue
-            if role.gateway is not None:
+            if r.gateway is not None:
                 for key, msg in self._known.items():
-                    if fault.message == msg.name or (fault.message is None and sender in (msg.senders or ())):
-                        role.gw_faults.setdefault(key, []).append(handle)
+                    senders = self.plan.db_messages[msg.name].senders or ()
+                    if fault.message == msg.name or (fault.message is None and sender in senders):
+                        r.gw_faults.setdefault(key, []).append(handle)
                 continue
-            for tx in role.tx:
+            for tx in r.tx:
                 if tx.name == fault.message or (fault.message is None and (
-                        sender == role.name or sender in (tx.plan.db_message.senders or ()))):
+                        sender == r.name or sender in (tx.plan.db_message.senders or ()))):
                     tx.faults.append(handle)
         return handle
 
@@ -591,6 +593,7 @@ class Rig:
         clamp = self.config.out_of_range == "clamp"
         nodes_all = [n for role in roles for n in role.nodes]
         gateways = [r for r in roles if r.gateway is not None]
+        endpoints = [r for r in roles if r.gateway is None]
         # what is due at each phase of the hyper-period, so a cycle does no modulo tests
         period_lcm = math.lcm(1, *(n.every for n in nodes_all), *(tx.every for r in roles for tx in r.tx))
 
@@ -631,7 +634,7 @@ class Rig:
                 self._log_ns = log_ns
 
                 # 1. RX
-                for role in roles:
+                for role in endpoints:
                     for frame in role.bus.drain():
                         self._receive(role, frame, log_ns, t_rel, stats, e2e_counts)
                     if t_rel > role.timeouts_after_ns:

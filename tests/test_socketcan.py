@@ -215,7 +215,7 @@ def raw_arrivals(bus: RigBus, quiet_s: float = 0.5) -> list[can.Message]:
     until nothing comes for *quiet_s*."""
     frames: list[can.Message] = []
     while True:
-        msg, _ = bus.raw._recv_internal(timeout=quiet_s)
+        msg = bus.raw.recv(timeout=quiet_s)
         if msg is None:
             return frames
         frames.append(msg)

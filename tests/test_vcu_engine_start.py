@@ -23,9 +23,8 @@ import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
-import can
 import pytest
 import yaml
 
@@ -48,7 +47,6 @@ from rig.config import RigConfig, parse_config
 from rig.errors import ConfigError
 from rig.log.reader import iter_messages
 from rig.loop import Rig, RunResult
-from rig.model import Model, Port
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "fhev_engine_start.yaml"
@@ -272,51 +270,16 @@ def test_switched_pwm_valve_still_starts(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------------- aborts
-class Gateway(Model):
-    """Test-only CAN gateway between the plant's bus and the VCU's: forwards every frame both ways
-    each 1 ms; from ``t_from`` to ``t_to`` it drops (``mode = "drop"``) or corrupts a payload byte
-    of (``mode = "corrupt"``) the frames of ``frame_id``."""
-
-    OUTPUTS: ClassVar[dict[str, Port]] = {}
-    plant_channel = "gw_plant"
-    vcu_channel = "gw_vcu"
-    frame_id = ECM_ENGINE_ID
-    mode = "drop"
-    t_from = 6.25
-    t_to = math.inf
-
-    def reset(self) -> None:
-        self.buses = (can.Bus(interface="local", channel=self.plant_channel),
-                      can.Bus(interface="local", channel=self.vcu_channel))
-        self.touched = 0
-
-    def step(self, t: float, dt: float) -> None:
-        active = self.t_from <= t < self.t_to
-        a, b = self.buses
-        for src, dst in ((a, b), (b, a)):
-            for msg in src.drain_queued(10_000):
-                if active and msg.arbitration_id == self.frame_id:
-                    self.touched += 1
-                    if self.mode == "drop":
-                        continue
-                    data = bytearray(msg.data)
-                    data[2] ^= 0x5A
-                    msg = can.Message(arbitration_id=msg.arbitration_id, is_extended_id=msg.is_extended_id,
-                                      data=bytes(data), timestamp=msg.timestamp)
-                dst.send(msg)
-
-    def close(self) -> None:
-        for bus in self.buses:
-            bus.shutdown()
-
-
-def with_gateway(doc: dict[str, Any], name: str, mode: str, t_from: float, t_to: float = math.inf) -> dict[str, Any]:
-    Gateway.plant_channel, Gateway.vcu_channel = f"{name}_plant", f"{name}_vcu"
-    Gateway.mode, Gateway.t_from, Gateway.t_to = mode, t_from, t_to
+def with_gateway(doc: dict[str, Any], name: str, action: str, t_from: float, t_to: float | None = None) -> dict[str, Any]:
+    """Plant and VCU on two buses joined by the rig's gateway role, which forwards every frame both
+    ways each 1 ms and applies ``action`` (a fault kind) to ECM_Engine from ``t_from`` to ``t_to``."""
     doc["roles"]["plant"]["bus"] = f"local:{name}_plant"
     doc["roles"]["vcu"]["bus"] = f"local:{name}_vcu"
-    doc["nodes"]["gateway"] = {"model": "test_vcu_engine_start:Gateway"}
-    doc["roles"]["gateway"] = {"nodes": ["gateway"]}
+    doc["roles"]["gateway"] = {"bus": f"local:{name}_plant", "gateway": f"local:{name}_vcu"}
+    fault: dict[str, Any] = {"message": "ECM_Engine", "action": action, "from_s": t_from, "role": "gateway"}
+    if t_to is not None:
+        fault["to_s"] = t_to
+    doc["faults"] = [fault]
     return doc
 
 
@@ -325,7 +288,7 @@ def ecm_lost(doc: dict[str, Any]) -> dict[str, Any]:
 
 
 def ecm_corrupted(doc: dict[str, Any]) -> dict[str, Any]:
-    return with_gateway(doc, "vcu_crc", "corrupt", 6.25, 6.27)  # two frames with a bad CRC
+    return with_gateway(doc, "vcu_crc", "corrupt_crc", 6.25, 6.27)  # two frames with a bad CRC
 
 
 def no_fuel(doc: dict[str, Any]) -> dict[str, Any]:
@@ -384,6 +347,9 @@ def test_abort_paths(edit: Callable[[dict[str, Any]], dict[str, Any]], reason: i
         assert result.stats.e2e["CRC_ERROR"] >= 1
     if edit is ecm_lost:
         assert result.stats.timeouts >= 1
+    if edit in (ecm_lost, ecm_corrupted):  # the gateway's fault is in the log, with its start
+        faults = [m for _, t, m in iter_messages(tmp_path / "abort.mcap", ["/rig/events"]) if m["kind"] == "fault"]
+        assert faults and "ECM_Engine" in faults[0]["text"] and result.stats.frames_forwarded > 0
 
 
 def test_vcu_without_plant_refuses_the_start(tmp_path: Path) -> None:
