@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -479,7 +479,7 @@ def plan_run(
     )
     for fc in config.faults:
         check_fault(plan, fc.fault, fc.where, fc.role)
-    return RunPlan(**{**{f: getattr(plan, f) for f in plan.__dataclass_fields__}, "faults": tuple(config.faults)})
+    return replace(plan, faults=tuple(config.faults))
 
 
 def fault_roles(plan: RunPlan, fault: Fault, role: str | None = None) -> tuple[str, ...]:
