@@ -196,9 +196,8 @@ class _Tx:
         self.e2e = E2ETransmitter(msg, plan.e2e) if plan.e2e is not None else None
         self.every = plan.every
         self.values: dict[str, Any] = dict(plan.initial)
-        # as decoded from the last frame sent (what a receiver sees); statuses for the view
-        self.sent: dict[str, Any] = {**plan.initial, "$valid": 0.0, "$timeout": 0.0,
-                                     "$e2e": E2E_CODE[E2EStatus.INITIAL]}
+        # the last frame sent, decoded when looked at (what a receiver sees), for the view
+        self.sent = _Sent(msg, plan.initial)
         self.faults: list[FaultHandle] = []
         self.ranges = {s.name: signal_range(plan.db_message, s.name) for s in plan.db_message.signals}
 
@@ -429,7 +428,7 @@ class Rig:
         )
 
     def _make_view(self) -> RigView:
-        stores: dict[str, dict[str, Any]] = {}
+        stores: dict[str, Mapping[str, Any]] = {}
         for role in self._roles:  # what a receiver here sees, bound receivers first
             for rx in sorted(role.rx.values(), key=lambda r: r.observed):
                 stores.setdefault(str(rx.msg.name), rx.values)
@@ -631,7 +630,6 @@ class Rig:
                     stats.late_over_500us += 1
                 t_rel = k * period  # the schedule's time, what models see
                 log_ns = epoch0 + (t_rel if virtual else woke - t0)
-                self._log_ns = log_ns
 
                 # 1. RX
                 for role in endpoints:
@@ -675,9 +673,10 @@ class Rig:
                         for fn in s_node:
                             fn(log_ns, node.name, values)
 
-                # 3. hooks
+                # 3. hooks (inside a hook, t_ns is this cycle's: a fault injected now acts at its TX)
                 if hooks:
                     view.cycle, view.t_ns = k, t_rel
+                    self._k, self._log_ns = k, log_ns
                     for hook in hooks:
                         try:
                             hook(view)
@@ -698,7 +697,6 @@ class Rig:
                     self._send_delayed(t_rel, log_ns, stats)
 
                 k += 1
-                self._k = k
                 stats.cycles = k
                 exec_append(perf() - work_start)
                 if clock.now_ns() > deadline + period:
@@ -722,6 +720,8 @@ class Rig:
                 self._event(self._log_ns, "error", str(exc), reason=type(exc).__name__)
             raise
         finally:
+            self._k = k
+            self._log_ns = epoch0 + k * period if virtual else clock.epoch_ns(clock.now_ns())
             threading.excepthook = old_hook
             if in_main and old_sigint is not None:
                 signal.signal(signal.SIGINT, old_sigint)
@@ -837,11 +837,8 @@ class Rig:
             data = tx.e2e.encode(tx.values) if tx.e2e is not None else msg.encode(tx.values)
         except CodecError as exc:
             raise RunError(f"{self.config.path}: role {role.name}: {exc}") from exc
-        decoded = msg.decode(data)
-        sent = tx.sent
-        sent.update(decoded)
-        sent["$valid"] = 1.0
-        self._send(role, role.bus, msg, data, t_rel, log_ns, stats, decoded)
+        tx.sent.last = data
+        self._send(role, role.bus, msg, data, t_rel, log_ns, stats, msg.decode(data) if self._s_signals else None)
 
     def _transmit_faulty(self, role: _Role, tx: _Tx, t_rel: int, log_ns: int, stats: RunStats) -> None:
         active = self._active(tx.faults, t_rel, log_ns)
@@ -870,8 +867,7 @@ class Rig:
                 self._hold(t_rel + delay, role, role.bus, msg, payload, decoded)
                 continue
             if decoded is not None:
-                tx.sent.update(decoded)
-                tx.sent["$valid"] = 1.0
+                tx.sent.last = payload
             self._send(role, role.bus, msg, payload, t_rel, log_ns, stats, decoded)
 
     def _hold(self, due_ns: int, role: _Role, bus: RigBus, msg: CompiledMessage, data: bytes,
@@ -997,6 +993,37 @@ class Rig:
 
     def __exit__(self, et: type[BaseException] | None, ev: BaseException | None, tb: TracebackType | None) -> None:
         self.close()
+
+
+class _Sent(Mapping[str, Any]):
+    """A TX message as a receiver would see it: the last sent frame, decoded on first look."""
+
+    __slots__ = ("_data", "_msg", "_values", "last")
+
+    def __init__(self, msg: CompiledMessage, initial: Mapping[str, Any]) -> None:
+        self._msg = msg
+        self._values: dict[str, Any] = {**initial, "$valid": 0.0, "$timeout": 0.0,
+                                        "$e2e": E2E_CODE[E2EStatus.INITIAL]}
+        self._data: bytes | None = None
+        self.last: bytes | None = None
+
+    def _current(self) -> dict[str, Any]:
+        if self.last is not self._data:
+            self._data = self.last
+            if self.last is not None:
+                self._values.update(self._msg.decode(self.last))
+                self._values["$valid"] = 1.0
+                self._values["$e2e"] = E2E_CODE[E2EStatus.OK]
+        return self._values
+
+    def __getitem__(self, key: str) -> Any:
+        return self._current()[key]
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._current())
+
+    def __len__(self) -> int:
+        return len(self._values)
 
 
 class _ReadOnly(Mapping[str, float]):

@@ -38,7 +38,7 @@ class RigView:
 
     __slots__ = ("_messages", "_nodes", "cycle", "period_ns", "t_ns")
 
-    def __init__(self, messages: Mapping[str, dict[str, Any]], nodes: Mapping[str, NodeView], period_ns: int) -> None:
+    def __init__(self, messages: Mapping[str, Mapping[str, Any]], nodes: Mapping[str, NodeView], period_ns: int) -> None:
         self._messages = {name: MappingProxyType(values) for name, values in messages.items()}
         self._nodes = dict(nodes)
         self.period_ns = period_ns
