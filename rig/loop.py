@@ -67,7 +67,7 @@ from rig.model import Model
 from rig.sinks import LOG_CHUNK_SIZE, McapSink, NodeInfo, PortInfo, RunInfo, Sink
 from rig.view import NodeView, RigView
 
-__all__ = ["E2E_CODE", "LOG_CHUNK_SIZE", "Rig", "RunResult", "RunStats", "initial_value", "percentiles_us"]
+__all__ = ["E2E_CODE", "LOG_CHUNK_SIZE", "Rig", "RunResult", "RunStats", "percentiles_us"]
 
 _E2E_GOOD = (E2EStatus.OK, E2EStatus.INITIAL)
 #: ``Message.$e2e`` as nodes read it: the status's position in :class:`rig.e2e.E2EStatus`.
@@ -251,13 +251,6 @@ class RunResult:
     stats: RunStats
     log_path: Path | None
     nodes: dict[str, Model]
-
-
-def initial_value(sig: Any) -> float | int:
-    """Physical start value of a cantools signal (see :func:`rig.binding.initial_value`)."""
-    from rig.binding import initial_value as _iv
-
-    return _iv(sig)
 
 
 Hook = Callable[[RigView], None]
@@ -535,7 +528,7 @@ class Rig:
             ev(log_ns, kind, text, fields)
 
     # ------------------------------------------------------------------ run
-    def run(self, duration_ns: int | None = None, *, until_ns: int | None = None, progress: bool = False) -> RunResult:
+    def run(self, duration_ns: int | None = None, *, until_ns: int | None = None) -> RunResult:
         """Run to schedule time ``until_ns``, or for ``duration_ns`` from where the last call stopped
         (default: to the config's duration, or until stopped), Ctrl-C, :meth:`stop` or a failure."""
         period = self.plan.period_ns

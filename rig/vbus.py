@@ -4,7 +4,8 @@ python-can's ``virtual`` interface deep-copies every frame for every receiver an
 locked queue (about 10 us a send here). The rig's own roles never modify a frame after sending
 it, so ``local`` hands the same immutable :class:`can.Message` to every other bus on the channel
 through a ``deque``: about 1 us a send. Filters are applied on delivery, so frames a role does not
-read never reach its queue (the bus reports ``_is_filtered`` like a kernel-filtering driver).
+read never reach its queue (``rig.bus`` lists ``local`` among the interfaces that filter below Python,
+and its ``_recv_internal`` reports frames as filtered, as python-can's interface contract asks).
 
 It is registered with python-can under the ``can.interface`` entry point name ``local``, so
 ``can.Bus(interface="local", channel="demo")`` and the spec ``local:demo`` both work. Like

@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-RUNTIME_ONLY = ("rig.bus", "rig.codec", "rig.e2e", "rig.log", "rig.loop", "rig.netns", "rig.cli", "can", "cantools", "mcap")
+RUNTIME_ONLY = ("rig.bus", "rig.codec", "rig.e2e", "rig.log", "rig.loop", "rig.netns", "rig.cli", "rig.binding",
+                "rig.sinks", "rig.faults", "rig.view", "rig.plot", "can", "cantools", "mcap")
 
 
 def imports_of(path: Path) -> set[str]:
