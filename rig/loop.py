@@ -222,6 +222,7 @@ class _Role:
         self.bus = bus
         self.gateway: RigBus | None = None
         self.gw_faults: dict[tuple[int, bool], list[FaultHandle]] = {}
+        self.gw_shift: dict[tuple[int, bool], int] = {}  # counter offset a gateway counter fault carries
         self.nodes: list[_Node] = []
         self.tx: list[_Tx] = []
         self.rx: dict[tuple[int, bool], _Rx] = {}
@@ -914,8 +915,17 @@ class Rig:
                 ranges = {s: signal_range(self.plan.db_messages[msg.name], s) for s in values}
                 values = apply_values(active, values, ranges, t_rel)
                 if spec is not None:
-                    modulo = spec.counter_max + 1
-                    values[spec.counter_signal] = apply_counter(active, int(values[spec.counter_signal]), modulo)[0]
+                    key = (frame.arbitration_id, frame.is_extended_id)
+                    if any(h.fault.COUNTER for h in active):
+                        # the sender counts on regardless: carry the fault's counter offset from frame
+                        # to frame, so the receiver sees what a faulty sender would have sent
+                        modulo = spec.counter_max + 1
+                        natural = int(values[spec.counter_signal])
+                        sent, nxt = apply_counter(active, natural + role.gw_shift.get(key, 0), modulo)
+                        role.gw_shift[key] = (nxt - natural - 1) % modulo
+                        values[spec.counter_signal] = sent
+                    else:
+                        role.gw_shift.pop(key, None)
                     raw = msg.encode(values)
                     k = spec.crc_byte
                     data = raw[:k] + bytes((spec.crc_function(msg.length)(raw),)) + raw[k + 1:]

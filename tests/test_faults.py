@@ -284,3 +284,61 @@ def test_make_fault_kinds() -> None:
     with pytest.raises(ConfigError, match="must be a whole number"):
         make_fault("repeat", {"message": "M", "count": 1.5}, "x")
 
+
+
+# ---------------------------------------------------------------------------------- gateway
+def gateway_config(name: str, faults: list[dict[str, Any]]) -> Any:
+    """Plant and DECU on two buses, joined by the rig's gateway role (as a real ECU behind it)."""
+    doc: dict[str, Any] = yaml.safe_load(EMFS.read_text())
+    doc["roles"]["plant"]["bus"] = f"local:{name}_a"
+    doc["roles"]["ecu"]["bus"] = f"local:{name}_b"
+    doc["roles"]["gw"] = {"bus": f"local:{name}_a", "gateway": f"local:{name}_b"}
+    doc["nodes"]["operator"]["params"]["outputs"]["pla_deg"]["points"] = [[0, 10], [8, 10], [12, 50]]
+    doc["faults"] = faults
+    return parse_config(doc, EMFS, yaml.safe_dump(doc))
+
+
+def run_gateway(name: str, fault: dict[str, Any]) -> tuple[Trace, Any]:
+    window = {"from_s": T_ON / 1e9, "to_s": T_OFF / 1e9, "role": "gw"}
+    trace = Trace()
+    with Rig(gateway_config(name, [{**fault, **window}]), clock=VirtualClock(), log_path=False) as rig:
+        rig.add_hook(trace)
+        result = rig.run(until_ns=11_000 * MS)
+    return trace, result.stats
+
+
+def test_gateway_forwards_and_spoofs_values_with_valid_crcs() -> None:
+    trace, stats = run_gateway("gw_offset", {"message": "RIG_Operator", "action": "offset",
+                                             "signal": "PowerLeverAngle", "offset": 5.0})
+    assert stats.frames_forwarded == 11 * 470  # every frame of both sides (470 per second)
+    # the DECU (behind the gateway) sees the shifted value with a good E2E check: no errors at all
+    assert e2e_errors(stats) == {} and stats.timeouts == 0
+    during = trace.during()
+    assert all(trace.valid[i] == 1.0 for i in during)
+    # one forwarding cycle more than on one bus: frames cross the gateway in the next cycle's RX
+    shifted = [trace.received[i] - trace.source[(i - 2) // 20 * 20] for i in during]
+    assert all(d == pytest.approx(5.0, abs=0.011) for d in shifted)
+    after = trace.t_ns.index(T_OFF + 500 * MS)
+    assert trace.received[after] == pytest.approx(trace.source[(after - 2) // 20 * 20], abs=0.011)
+
+
+@pytest.mark.parametrize(("action", "extra", "errors"), [
+    # the sender behind the gateway counts on: after the freeze the DECU sees one jump
+    ("counter_freeze", {}, {"REPEATED": 49, "WRONG_SEQUENCE": 1}),
+    ("counter_skip", {"by": 3}, {"WRONG_SEQUENCE": 50}),  # 50 x 3 = 0 mod 15: in line again after it
+    ("corrupt_crc", {}, {"CRC_ERROR": 50, "WRONG_SEQUENCE": 1}),  # the counter went on behind the bad CRCs
+    ("repeat", {"count": 1}, {"REPEATED": 50}),
+])
+def test_gateway_frame_and_counter_faults(action: str, extra: dict[str, Any], errors: dict[str, int]) -> None:
+    _, stats = run_gateway(f"gw_{action}", {"message": "RIG_Operator", "action": action, **extra})
+    assert e2e_errors(stats) == errors
+
+
+def test_gateway_drop_and_delay() -> None:
+    trace, stats = run_gateway("gw_drop", {"message": "RIG_Operator", "action": "drop"})
+    assert stats.timeouts >= 1 and all(trace.valid[i] == 0.0 for i in trace.during(T_ON + 100 * MS))
+    trace, stats = run_gateway("gw_delay", {"message": "RIG_Operator", "action": "delay", "ms": 7})
+    assert e2e_errors(stats) == {} and stats.timeouts == 0
+    # a frame sent at cycle m reaches the DECU at m + 2 normally, at m + 9 when delayed 7 ms
+    i = trace.t_ns.index(T_ON + 505 * MS)
+    assert trace.received[i] == pytest.approx(trace.source[(i - 9) // 20 * 20], abs=0.011)
