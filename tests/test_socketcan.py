@@ -229,8 +229,8 @@ def frame(ident: int, extended: bool = False, data: bytes = b"\x01\x02\x03\x04\x
 def test_plant_and_ecu_processes_close_the_loop_over_vcan0(tmp_path: Path) -> None:
     # the ECU is on the bus first, as on a bench; the plant (whose operator profile is the
     # scenario's time line) starts once DECU frames arrive, runs its 6 s, then the ECU is stopped
-    # with SIGINT (the rig ends the cycle and closes its log). So slow imports in the VM cannot
-    # make the two miss each other.
+    # with SIGINT (the rig ends the cycle, closes its log and exits 130: an interrupted run never
+    # exits 0). So slow imports in the VM cannot make the two miss each other.
     plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
     config = wall_config(tmp_path)
     ecu = start(rig_command(config, "ecu", 600, ecu_log), tmp_path / "ecu.out")
@@ -241,8 +241,8 @@ def test_plant_and_ecu_processes_close_the_loop_over_vcan0(tmp_path: Path) -> No
         ecu.send_signal(signal.SIGINT)
     finally:
         ecu_out = finish(ecu, tmp_path / "ecu.out", 60)
-    for proc, text in ((plant, plant_out), (ecu, ecu_out)):
-        assert proc.returncode == 0, text[-3000:]
+    for proc, text, code in ((plant, plant_out, 0), (ecu, ecu_out, 130)):
+        assert proc.returncode == code, text[-3000:]
         assert "on socketcan:vcan0" in text
     at_ns, fms = node_values_at_sim(plant_log, "fms", 5.0)  # the scenario's t = 5 s
     decu = node_values_at(ecu_log, "decu", 0.0, at_ns)  # the ECU at the same instant
