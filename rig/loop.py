@@ -832,7 +832,18 @@ class Rig:
         except CodecError as exc:
             raise RunError(f"{self.config.path}: role {role.name}: {exc}") from exc
         tx.sent.last = data
-        self._send(role, role.bus, msg, data, t_rel, log_ns, stats, msg.decode(data) if self._s_signals else None)
+        # the hot path: _send inlined
+        frame = can.Message(arbitration_id=msg.frame_id, is_extended_id=msg.is_extended_frame, data=data,
+                            is_fd=msg.is_fd, timestamp=t_rel / 1e9)
+        role.bus.send(frame)
+        stats.frames_out += 1
+        if self._s_frame:
+            name = tx.name
+            for fn in self._s_frame:
+                fn(log_ns, "tx", frame, role.name, name)
+            decoded = msg.decode(data)
+            for fs in self._s_signals:
+                fs(log_ns, name, decoded)
 
     def _transmit_faulty(self, role: _Role, tx: _Tx, t_rel: int, log_ns: int, stats: RunStats) -> None:
         active = self._active(tx.faults, t_rel, log_ns)
