@@ -287,6 +287,7 @@ class Rig:
         self.config = plan.config
         self._closed = False
         self._roles: list[_Role] = []
+        self._models: dict[str, Model] = {}
         self.sinks: list[Sink] = []
         self.log_path: Path | None = None
         self.clock = clock or make_clock(plan.clock.kind, mode=plan.clock.mode, spin_margin_ns=plan.clock.spin_margin_ns)
@@ -327,6 +328,11 @@ class Rig:
 
     def _build(self) -> None:
         plan = self.plan
+        # models first: a model that cannot start fails before any bus is open
+        models = self._models
+        for rp in plan.roles:
+            for np_ in rp.nodes:
+                models[np_.name] = self._instantiate(np_)
         for rp in plan.roles:
             role = _Role(rp, open_bus(rp.bus))
             self._roles.append(role)
@@ -347,7 +353,7 @@ class Rig:
                 role.rx[(xp.message.frame_id, xp.message.is_extended_frame)] = rx
                 rx_by_name[xp.name] = rx
             for np_ in rp.nodes:
-                node = _Node(np_, self._instantiate(np_))
+                node = _Node(np_, models[np_.name])
                 role.nodes.append(node)
                 for o in np_.outputs:
                     node.outputs.append((o.port, tx_by_name[o.ref.message].values, o.ref.signal, o.minimum, o.maximum))
@@ -986,12 +992,12 @@ class Rig:
                 s.close()
             except Exception as exc:
                 errors.append(exc)
+        for model in self._models.values():
+            try:
+                model.close()
+            except Exception as exc:
+                errors.append(exc)
         for role in self._roles:
-            for node in role.nodes:
-                try:
-                    node.model.close()
-                except Exception as exc:
-                    errors.append(exc)
             for bus in (role.bus, role.gateway):
                 if bus is None:
                     continue
