@@ -9,8 +9,10 @@ the file and, where cantools tells, the line/column or the message.
 message has a sender, a ``GenMsgCycleTime`` > 0 and E2E profile 1 protection laid
 out as :func:`e2e_layout` accepts it, with a unique ``E2E_DataID``; every
 physical signal has a unit and a min/max that its raw bits can represent; frame
-ids and signal names are unique; lengths fit classic CAN or CAN FD. The command
-``rig dbc check FILE...`` (rig/cli/dbc.py) prints those problems.
+ids and signal names are unique; senders and receivers are nodes of ``BU_``;
+lengths fit classic CAN or CAN FD. The command ``rig dbc check FILE...``
+(rig/cli/dbc.py) prints those problems; ``load_checked_dbc`` (what ``rig run``
+loads) raises the first error as one DbcError line.
 
 E2E layout rules (docs/ARCHITECTURE.md), the one place both ``check_dbc`` and
 ``rig.e2e.e2e_spec`` take them from: a message is protected when it has
@@ -46,6 +48,7 @@ __all__ = [
     "CRC_LENGTH",
     "CYCLE_TIME_ATTRIBUTE",
     "E2E_DATA_ID_ATTRIBUTE",
+    "MAX_DBC_BYTES",
     "E2ELayout",
     "E2ELayoutError",
     "Problem",
@@ -56,6 +59,7 @@ __all__ = [
     "cycle_time_ms",
     "e2e_data_id",
     "e2e_layout",
+    "load_checked_dbc",
     "load_dbc",
 ]
 
@@ -79,6 +83,17 @@ _CANTOOLS_LOGGERS = ("cantools.database.can.database", "cantools.database.can.me
 _IN_MESSAGE = re.compile(r'\bmessage "?([A-Za-z_][A-Za-z0-9_]*)"?')
 _TEXTPARSER_PREFIX = re.compile(r"^Invalid syntax at line \d+, column \d+:\s*")
 _MAX_DETAIL = 200  # characters of cantools' error text kept in a DbcError
+#: the largest DBC file read (bytes); real DBCs are far smaller, /dev/zero is not one
+MAX_DBC_BYTES = 16 * 1024 * 1024
+_DBC_EXTENDED_FLAG = 0x80000000  # bit 31 of a BO_ id marks an extended frame
+_INDEPENDENT_SIGNALS = "VECTOR__INDEPENDENT_SIG_MSG"  # Vector's pseudo message for unused signals
+_UTF8_BOM_AS_CP1252 = b"\xef\xbb\xbf".decode(_DBC_ENCODING)
+# A BO_ statement, or a string / line comment to skip (cantools' own token rules for those two).
+_BO_STATEMENT = re.compile(
+    r'"(?:\\"|[^"])*?"|//[^\n]*'
+    r"|(?<![A-Za-z0-9_])BO_\s+(?P<id>\d+)\s+(?P<name>[A-Za-z0-9_]+)\s*:",
+    re.DOTALL,
+)
 
 
 # --------------------------------------------------------------------------- helpers
@@ -377,7 +392,70 @@ def _describe_load_error(file: str, exc: Exception, source: str = "") -> str:
     return f"{file}: cannot load DBC: {text}"
 
 
+def _line_of(text: str, index: int) -> int:
+    return text.count("\n", 0, index) + 1
+
+
+@dataclass(frozen=True)
+class _Declared:
+    """A ``BO_`` statement as written in the file (before cantools merges anything)."""
+
+    name: str
+    raw_id: int
+    line: int
+
+    @property
+    def frame_id(self) -> str:
+        if self.raw_id & _DBC_EXTENDED_FLAG:
+            return f"0x{self.raw_id & EXTENDED_ID_MAX:x} (extended)"
+        return f"0x{self.raw_id:x}"
+
+
+def _declared_messages(text: str) -> list[_Declared]:
+    """The ``BO_`` statements of a DBC text, skipping strings and ``//`` comments."""
+    found = []
+    for match in _BO_STATEMENT.finditer(text):
+        if match.group("name") is None or match.group("name") == _INDEPENDENT_SIGNALS:
+            continue
+        found.append(
+            _Declared(match.group("name"), int(match.group("id")), _line_of(text, match.start()))
+        )
+    return found
+
+
+def _check_declared_messages(text: str, file: str) -> None:
+    """Raise DbcError for two ``BO_`` with one frame id or one name.
+
+    cantools keys comments, attributes and value tables by frame id and keeps
+    one message per name, so such a file loads as something other than what it
+    says; this runs before cantools sees it.
+    """
+    by_id: dict[int, _Declared] = {}
+    by_name: dict[str, _Declared] = {}
+    for message in _declared_messages(text):
+        first = by_id.setdefault(message.raw_id, message)
+        if first is not message:
+            raise DbcError(
+                f'{file}: line {message.line}: message "{message.name}": Expected a frame id '
+                f"used by no other message, but got {message.frame_id}, the id of message "
+                f'"{first.name}" (line {first.line}).'
+            )
+        first = by_name.setdefault(message.name, message)
+        if first is not message:
+            raise DbcError(
+                f'{file}: line {message.line}: message "{message.name}": Expected a message '
+                f"name used once, but got it again (first at line {first.line}, frame id "
+                f"{first.frame_id})."
+            )
+
+
 def _parse_dbc(text: str, file: str) -> Database:
+    if text.startswith(_UTF8_BOM_AS_CP1252):
+        raise DbcError(
+            f"{file}: DBC syntax error at line 1 column 1: the file starts with a UTF-8 byte "
+            "order mark (EF BB BF); DBC files are cp1252 text without one."
+        )
+    _check_declared_messages(text, file)
     database = Database(strict=True)
     with _quiet_cantools():
         try:
@@ -387,21 +465,52 @@ def _parse_dbc(text: str, file: str) -> Database:
     return database
 
 
+def _read_dbc_text(path: str | Path) -> str:
+    """The file's text as cantools reads it (cp1252, undecodable bytes replaced, universal
+    newlines), read in at most ``MAX_DBC_BYTES`` + 1 bytes."""
+    file = str(path)
+    try:
+        with open(path, "rb") as stream:
+            data = stream.read(MAX_DBC_BYTES + 1)
+    except OSError as exc:
+        reason = exc.strerror or _one_line(str(exc)) or type(exc).__name__
+        raise DbcError(f"{file}: cannot read DBC file: {reason}") from exc
+    if len(data) > MAX_DBC_BYTES:
+        raise DbcError(
+            f"{file}: Expected a DBC file of at most {MAX_DBC_BYTES} bytes "
+            f"({MAX_DBC_BYTES >> 20} MiB), but got more."
+        )
+    text = data.decode(_DBC_ENCODING, errors="replace")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
 def load_dbc(path: str | Path) -> Database:
     """Load a DBC file with cantools in strict mode.
 
     Strict mode rejects overlapping signals and signals that do not fit their
-    message. Any failure is raised as DbcError with a one-line message such as
+    message; before cantools parses the text, two ``BO_`` with one frame id or
+    one name are rejected too (cantools would silently merge them). At most
+    ``MAX_DBC_BYTES`` are read. Any failure is raised as DbcError with a
+    one-line message such as
     ``dbc/x.dbc: DBC syntax error at line 12 column 3: ...`` or
     ``dbc/x.dbc: message "M": The signals A and B are overlapping in message M.``
     """
-    file = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        reason = exc.strerror or _one_line(str(exc)) or type(exc).__name__
-        raise DbcError(f"{file}: cannot read DBC file: {reason}") from exc
-    return _parse_dbc(data.decode(_DBC_ENCODING, errors="replace"), file)
+    return _parse_dbc(_read_dbc_text(path), str(path))
+
+
+def load_checked_dbc(path: str | Path) -> Database:
+    """:func:`load_dbc`, then :func:`check_dbc`: the DBC as ``rig run`` may use it.
+
+    Raises DbcError (one line: file, message/signal, rule and value) for the first
+    error-level problem of :func:`check_dbc`, naming how many more there are;
+    warnings are accepted.
+    """
+    database = load_dbc(path)
+    errors = [p for p in _Checker(database, str(path)).run() if p.is_error]
+    if errors:
+        more = f" ({len(errors) - 1} more: rig dbc check {path})" if len(errors) > 1 else ""
+        raise DbcError(f"{errors[0]}{more}")
+    return database
 
 
 # --------------------------------------------------------------------------- checking
@@ -473,6 +582,10 @@ class _Checker:
         self.database = database
         self.file = file
         self.problems: list[Problem] = []
+        self.nodes = frozenset(node.name for node in database.nodes)
+        self.node_list = (
+            f"({', '.join(sorted(self.nodes))})" if self.nodes else "(BU_ lists no nodes)"
+        )
 
     def add(
         self,
@@ -532,6 +645,13 @@ class _Checker:
             )
         if not message.senders:
             self.add(name, None, "has no sender (BO_ transmitter is empty or Vector__XXX)")
+        for sender in message.senders:
+            if sender not in self.nodes:
+                self.add(
+                    name,
+                    None,
+                    f'Expected sender to be a node of BU_ {self.node_list}, but got "{sender}".',
+                )
         cycle = cycle_time_ms(message)
         if cycle is None:
             self.add(name, None, f'has no "{CYCLE_TIME_ATTRIBUTE}" attribute (expected > 0 ms)')
@@ -666,6 +786,13 @@ class _Checker:
             self.check_representable(message, signal)
         if not signal.receivers:
             self.add(mname, sname, "has no receivers", "warning")
+        for receiver in signal.receivers:
+            if receiver not in self.nodes:
+                self.add(
+                    mname,
+                    sname,
+                    f'Expected receiver to be a node of BU_ {self.node_list}, but got "{receiver}".',
+                )
         if not signal.comment:
             self.add(mname, sname, "has no comment (CM_ SG_)", "warning")
 

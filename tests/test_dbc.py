@@ -7,6 +7,9 @@ variants are built from ``_BASE`` below in tmp_path.
 
 from __future__ import annotations
 
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import cantools
@@ -16,6 +19,7 @@ from cantools.database.can import Database, Message
 from rig.cli import main
 from rig.cli.dbc import check
 from rig.dbc import (
+    MAX_DBC_BYTES,
     E2ELayoutError,
     Problem,
     check_dbc,
@@ -24,6 +28,7 @@ from rig.dbc import (
     cycle_time_ms,
     e2e_data_id,
     e2e_layout,
+    load_checked_dbc,
     load_dbc,
 )
 from rig.errors import ConfigError, DbcError
@@ -489,6 +494,21 @@ _VARIANTS: dict[str, tuple[tuple[str, str], str | None, tuple[str, ...]]] = {
         None,
         ('"E2E_DataID"', "65535", "70000"),
     ),
+    "sender_not_a_node": (
+        ("8 VCU\n", "8 ECU\n"),
+        None,
+        ('Expected sender to be a node of BU_ (RIG, VCU), but got "ECU".',),
+    ),
+    "receiver_not_a_node": (
+        ('[0|8000] "rpm" RIG', '[0|8000] "rpm" RIG,DASH'),
+        "Speed",
+        ('Expected receiver to be a node of BU_ (RIG, VCU), but got "DASH".',),
+    ),
+    "max_beyond_bits": (
+        ("[0|8000]", "[0|40000]"),
+        "Speed",
+        ("maximum less than or equal to 32767.5", "16-bit unsigned", "40000"),
+    ),
 }
 
 
@@ -540,14 +560,54 @@ def test_e2e_layout_error_names_message_and_signal() -> None:
     ]
 
 
-def test_duplicate_frame_ids_and_data_ids(tmp_path: Path) -> None:
+def test_duplicate_frame_id_is_rejected_before_cantools_merges(tmp_path: Path) -> None:
+    # only the BO_ id changes: cantools would load both messages and hang VCU_Other's comments,
+    # cycle time and Data ID (keyed by frame id 257) on nothing, VCU_Test's on both
+    text = _with_second(_BASE, _SECOND).replace("BO_ 257 VCU_Other", "BO_ 256 VCU_Other")
+    path = _write(tmp_path, text)
+    with pytest.raises(DbcError) as info:
+        load_dbc(path)
+    _assert_one_line(
+        str(info.value),
+        f"{path}: line 20: ",
+        'message "VCU_Other"',
+        "frame id used by no other message",
+        "0x100",
+        'message "VCU_Test" (line 14)',
+    )
+    problems = check_dbc(cantools.database.load_string(text, database_format="dbc"), file="m")
+    assert any('frame id 0x100 is also used by message "VCU_Test"' in p.text for p in problems)
+
+
+def test_same_id_standard_and_extended_are_two_frames(tmp_path: Path) -> None:
+    text = _with_second(_BASE, _SECOND).replace("BO_ 257 VCU_Other", "BO_ 2147483904 VCU_Other")
+    text = text.replace(" 257 ", " 2147483904 ")
+    db = load_dbc(_write(tmp_path, text))
+    assert {(m.frame_id, m.is_extended_frame) for m in db.messages} == {(256, False), (256, True)}
+
+
+def test_duplicate_message_name_is_rejected(tmp_path: Path) -> None:
+    text = _with_second(_BASE, _SECOND).replace("BO_ 257 VCU_Other", "BO_ 257 VCU_Test")
+    path = _write(tmp_path, text)
+    with pytest.raises(DbcError) as info:
+        load_dbc(path)
+    _assert_one_line(
+        str(info.value), f"{path}: line 20: ", 'message "VCU_Test"', "first at line 14", "0x100"
+    )
+
+
+def test_bo_in_strings_and_comments_is_not_a_message(tmp_path: Path) -> None:
+    text = "// BO_ 256 VCU_Test: 8 VCU\n" + _BASE.replace(
+        '"Test message."', '"Test message.\nBO_ 256 VCU_Test: 8 VCU"'
+    )
+    assert check_dbc(_write(tmp_path, text)) == []
+
+
+def test_duplicate_data_ids(tmp_path: Path) -> None:
     text = _with_second(_BASE, _SECOND.replace("BO_ 257 4097;", "BO_ 257 4096;"))
-    text = text.replace("BO_ 257 VCU_Other", "BO_ 256 VCU_Other").replace(" 257 ", " 256 ")
     problems = _errors(check_dbc(_write(tmp_path, text)))
-    texts = [str(p) for p in problems]
-    assert any('frame id 0x100 is also used by message "VCU_Test"' in t for t in texts), texts
-    assert any("E2E Data ID 4096" in t and '"VCU_Test"' in t for t in texts), texts
-    assert all('message "VCU_Other"' in t for t in texts)
+    assert [(p.message, p.signal) for p in problems] == [("VCU_Other", None)]
+    _assert_one_line(str(problems[0]), "E2E Data ID 4096 (0x1000)", '"VCU_Test"', '"E2E_DataID"')
 
 
 def test_default_data_id_collision(tmp_path: Path) -> None:
@@ -571,6 +631,95 @@ def test_non_strict_database_overlap_and_duplicate_signal_names() -> None:
     assert any("defined more than once" in t for t in texts), texts
     assert any("overlaps" in t for t in texts), texts
     assert all(t.startswith('mem.dbc: message "VCU_Test"') for t in texts)
+
+
+def test_no_nodes_at_all(tmp_path: Path) -> None:
+    path = _write(tmp_path, _BASE.replace("BU_: VCU RIG", "BU_:"))
+    texts = [p.text for p in _errors(check_dbc(path))]
+    assert 'Expected sender to be a node of BU_ (BU_ lists no nodes), but got "VCU".' in texts
+    assert len(texts) == 5  # the sender, then the receiver of each of the 4 signals
+
+
+# --------------------------------------------------------------------------- what rig run loads
+
+
+@pytest.mark.parametrize("path", PROJECT_DBCS, ids=lambda p: p.name)
+def test_load_checked_dbc_accepts_project_dbcs(path: Path) -> None:
+    assert {m.name for m in load_checked_dbc(path).messages} == {
+        m.name for m in load_dbc(path).messages
+    }
+
+
+def test_load_checked_dbc_accepts_warnings(tmp_path: Path) -> None:
+    path = _write(tmp_path, _BASE.replace('CM_ BO_ 256 "Test message.";\n', ""))
+    assert [p.severity for p in check_dbc(path)] == ["warning"]
+    assert load_checked_dbc(path).get_message_by_name("VCU_Test").frame_id == 256
+
+
+def test_load_checked_dbc_raises_the_first_error(tmp_path: Path) -> None:
+    text = _BASE.replace("8 VCU\n", "8 ECU\n").replace('BA_ "GenMsgCycleTime" BO_ 256 10;\n', "")
+    path = _write(tmp_path, text)
+    first = _errors(check_dbc(path))[0]
+    with pytest.raises(DbcError) as info:
+        load_checked_dbc(path)
+    assert str(info.value) == f"{first} (1 more: rig dbc check {path})"
+    _assert_one_line(str(info.value), str(path), 'message "VCU_Test"', 'but got "ECU"')
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def test_file_over_the_size_limit_is_refused_unread(tmp_path: Path) -> None:
+    path = tmp_path / "huge.dbc"
+    with path.open("wb") as stream:  # sparse: no disk used
+        stream.truncate(MAX_DBC_BYTES + 1)
+    with pytest.raises(DbcError) as info:
+        load_dbc(path)
+    _assert_one_line(str(info.value), str(path), f"at most {MAX_DBC_BYTES} bytes", "16 MiB")
+
+
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
+def test_dev_zero_is_refused() -> None:
+    with pytest.raises(DbcError) as info:
+        load_dbc("/dev/zero")
+    _assert_one_line(str(info.value), "/dev/zero: Expected a DBC file of at most")
+
+
+def test_directory_is_one_line(tmp_path: Path) -> None:
+    with pytest.raises(DbcError) as info:
+        load_dbc(tmp_path)
+    _assert_one_line(str(info.value), f"{tmp_path}: cannot read DBC file:")
+
+
+def test_cp1252_text_and_undecodable_bytes_as_cantools_reads_them(tmp_path: Path) -> None:
+    raw = _BASE.replace('"Speed."', '"Speed \xb0 \x81."').encode("latin-1")
+    path = tmp_path / "cp1252.dbc"
+    path.write_bytes(raw)
+    ours = load_dbc(path).get_message_by_name("VCU_Test").get_signal_by_name("Speed").comment
+    plain = cantools.database.load_file(str(path))
+    assert isinstance(plain, Database)
+    theirs = plain.get_message_by_name("VCU_Test").get_signal_by_name("Speed").comment
+    assert ours == theirs == "Speed \u00b0 \ufffd."
+
+
+@pytest.mark.parametrize("newline", ["\r\n", "\r"], ids=["crlf", "cr"])
+def test_line_numbers_with_other_newlines(tmp_path: Path, newline: str) -> None:
+    text = _with_second(_BASE, _SECOND).replace("BO_ 257 VCU_Other", "BO_ 256 VCU_Other")
+    path = tmp_path / "nl.dbc"
+    path.write_bytes(text.replace("\n", newline).encode("cp1252"))
+    with pytest.raises(DbcError) as info:
+        load_dbc(path)
+    _assert_one_line(str(info.value), "line 20:", "(line 14)")
+
+
+def test_utf8_byte_order_mark_is_named(tmp_path: Path) -> None:
+    path = tmp_path / "bom.dbc"
+    path.write_bytes(b"\xef\xbb\xbf" + _BASE.encode("cp1252"))
+    with pytest.raises(cantools.database.UnsupportedDatabaseFormatError):
+        cantools.database.load_file(str(path))  # cantools refuses it too
+    with pytest.raises(DbcError) as info:
+        load_dbc(path)
+    _assert_one_line(str(info.value), str(path), "line 1 column 1", "byte order mark")
 
 
 def test_missing_comments_and_receivers_are_warnings(tmp_path: Path) -> None:
@@ -612,6 +761,28 @@ def test_cli_check_warnings_only_exit_zero(
         f'{path}: message "VCU_Test": warning: has no comment (CM_ BO_)',
         "1 DBC file checked: 0 errors, 1 warning",
     ]
+
+
+_RUN_CLI = "import sys; from rig.cli import main; sys.exit(main(sys.argv[1:]))"
+
+
+@pytest.mark.parametrize(("path", "code"), [(EMFS, 0), (DATA / "bad_range.dbc", 1)])
+def test_cli_exit_code_does_not_depend_on_the_reader(path: Path, code: int) -> None:
+    """``rig dbc check x.dbc | head -0``: the reader is gone before the first line is written."""
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    try:
+        done = subprocess.run(
+            [sys.executable, "-c", _RUN_CLI, "dbc", "check", str(path)],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            timeout=60,
+            check=False,
+        )
+    finally:
+        os.close(write_end)
+    assert (done.returncode, done.stderr) == (code, "")
 
 
 def test_cli_check_missing_file_and_no_files(
