@@ -575,7 +575,9 @@ def test_duplicate_frame_id_is_rejected_before_cantools_merges(tmp_path: Path) -
         "0x100",
         'message "VCU_Test" (line 14)',
     )
-    problems = check_dbc(cantools.database.load_string(text, database_format="dbc"), file="m")
+    merged = cantools.database.load_string(text, database_format="dbc")
+    assert isinstance(merged, Database)
+    problems = check_dbc(merged, file="m")
     assert any('frame id 0x100 is also used by message "VCU_Test"' in p.text for p in problems)
 
 
@@ -715,7 +717,7 @@ def test_line_numbers_with_other_newlines(tmp_path: Path, newline: str) -> None:
 def test_utf8_byte_order_mark_is_named(tmp_path: Path) -> None:
     path = tmp_path / "bom.dbc"
     path.write_bytes(b"\xef\xbb\xbf" + _BASE.encode("cp1252"))
-    with pytest.raises(cantools.database.UnsupportedDatabaseFormatError):
+    with pytest.raises(cantools.database.errors.Error):
         cantools.database.load_file(str(path))  # cantools refuses it too
     with pytest.raises(DbcError) as info:
         load_dbc(path)
