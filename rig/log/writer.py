@@ -31,6 +31,17 @@ Stopping
       call commits its state in one step, so a KeyboardInterrupt between bytecodes
       leaves nothing half-written that ``close()`` would trip on, and a chunk whose file
       write was interrupted is cut off and written again.
+    * A write that fails (disk full, I/O error) stops the log at that first failure:
+      the call raises one :class:`~rig.errors.LogError` naming the file and the cause,
+      the file is cut back to its last complete record (no partial chunk at its end)
+      and closed; it then reads like a log whose writer was killed (below). The writer
+      is closed from then on: every later write raises LogError repeating that first
+      cause, ``close()`` does nothing and raises nothing, :attr:`RunLogWriter.error`
+      is the LogError that was raised. The messages of the chunk whose write failed
+      are lost.
+    * A writer that cannot create its file or write its header raises one LogError and
+      leaves no file behind (a regular file it created or truncated is removed; a
+      device such as ``/dev/full`` is left alone); it holds no open file afterwards.
     * SIGKILL / power loss: no summary and no footer. Every chunk that was completed
       before is on disk (the file is flushed after each chunk, not fsynced), and
       :mod:`rig.log.reader` recovers them by scanning; the messages of the chunk being
@@ -43,10 +54,12 @@ Not thread-safe: one thread (the loop) writes; others must hand their data to it
 from __future__ import annotations
 
 import binascii
+import contextlib
 import itertools
 import json
 import math
 import os
+import stat
 import struct
 import sys
 import time
@@ -282,6 +295,12 @@ class RunLogWriter:
     ) -> None:
         self.path = Path(path)
         self._name = str(path)
+        # closed until the file is open and its head written: close() of a writer whose
+        # __init__ failed has nothing to do
+        self._closed = True
+        self._fd = -1
+        self._error: LogError | None = None
+        self._failure = ""
         if compression not in COMPRESSIONS:
             raise LogError(
                 f"{self._name}: compression must be one of {', '.join(COMPRESSIONS)}, "
@@ -306,7 +325,6 @@ class RunLogWriter:
 
         self._np = numpy
 
-        self._closed = False
         self._pos = 0  # bytes of the file known to be completely written
         self._schemas: list[tuple[int, bytes]] = []  # (id, Schema record)
         self._channels: list[_Channel] = []  # index = channel id - 1
@@ -321,11 +339,14 @@ class RunLogWriter:
         self.chunk_close_max_ns = 0
         self.chunk_close_total_ns = 0
 
-        try:
-            self._f = open(self.path, "wb")  # noqa: SIM115 - closed in close()
-        except OSError as exc:
-            raise LogError(f"{self._name}: cannot create log file: {exc.strerror or exc}") from None
         self._chunk = _Chunk(0)
+        try:
+            # unbuffered: every record reaches the OS whole or is cut off (see _write)
+            self._fd = os.open(
+                self.path, os.O_WRONLY | os.O_CREAT | os.O_TRUNC | getattr(os, "O_BINARY", 0), 0o666
+            )
+        except OSError as exc:
+            raise LogError(f"{self._name}: cannot create log file: {_cause(exc)}") from None
         try:
             from rig import __version__
 
@@ -337,10 +358,13 @@ class RunLogWriter:
             self._events = self._add_channel(
                 TOPIC_EVENTS, self._add_schema(SCHEMA_EVENT, EVENT_SCHEMA)
             )
-            self._f.flush()
         except OSError as exc:
-            self._f.close()
-            raise LogError(f"{self._name}: cannot write log file: {exc.strerror or exc}") from None
+            self._discard()
+            raise LogError(f"{self._name}: cannot write log file: {_cause(exc)}") from None
+        except BaseException:
+            self._discard()
+            raise
+        self._closed = False
 
     # ------------------------------------------------------------------ context manager
     def __enter__(self) -> RunLogWriter:
@@ -356,19 +380,74 @@ class RunLogWriter:
 
     @property
     def closed(self) -> bool:
+        """True after ``close()``, after a failed write, and when ``__init__`` failed."""
         return self._closed
+
+    @property
+    def error(self) -> LogError | None:
+        """The LogError of the write failure that stopped the log; None while none did."""
+        return self._error
 
     # ------------------------------------------------------------------ low level
     def _write(self, *parts: bytes | bytearray) -> None:
-        """Append to the file; ``_pos`` only advances once every part is written."""
-        f = self._f
-        n = 0
-        for part in parts:
-            f.write(part)
-            n += len(part)
-        self._pos += n
+        """Append records to the file; ``_pos`` only advances once all of them are written.
+
+        One ``os.write`` loop (short writes continue); an OSError leaves the file
+        possibly holding part of them beyond ``_pos``: the caller cuts it (``_fail``).
+        """
+        data = parts[0] if len(parts) == 1 else b"".join(parts)
+        view = memoryview(data)
+        fd = self._fd
+        done = 0
+        total = len(view)
+        while done < total:
+            done += os.write(fd, view[done:])
+        self._pos += total
+
+    def _fail(self, what: str, exc: OSError) -> LogError:
+        """Stop the log at its first write failure: cut the partial record, close the file."""
+        where = f"ends at byte {self._pos}, its last complete record"
+        with contextlib.suppress(OSError):
+            if stat.S_ISREG(os.fstat(self._fd).st_mode):
+                os.ftruncate(self._fd, self._pos)
+        with contextlib.suppress(OSError):
+            if os.fstat(self._fd).st_size > self._pos:
+                where = f"could not be cut back to byte {self._pos}, its last complete record"
+        done = self._done[-1].totals if self._done else {}
+        self._closed = True
+        with contextlib.suppress(OSError):
+            self._close_fd()
+        self._failure = f"cannot write {what}: {_cause(exc)}"
+        self._error = LogError(
+            f"{self._name}: {self._failure}; the log stopped there: the file {where} "
+            f"({sum(done.values())} message(s) readable, no summary)"
+        )
+        return self._error
+
+    def _close_fd(self) -> None:
+        fd, self._fd = self._fd, -1
+        if fd >= 0:
+            os.close(fd)
+
+    def _discard(self) -> None:
+        """After a failed ``__init__``: close the file, remove it if it is ours and regular."""
+        fd = self._fd
+        try:
+            mine = os.fstat(fd)
+            if stat.S_ISREG(mine.st_mode) and os.path.samestat(mine, os.stat(self.path)):
+                os.unlink(self.path)
+        except OSError:
+            pass
+        finally:
+            with contextlib.suppress(OSError):
+                self._close_fd()
 
     def _closed_error(self, what: str) -> LogError:
+        if self._error is not None:
+            return LogError(
+                f"{self._name}: cannot write {what}: the log stopped at an earlier write "
+                f"failure ({self._failure})"
+            )
         return LogError(f"{self._name}: cannot write {what}: the log is closed")
 
     def _add_schema(self, name: str, schema: Mapping[str, Any]) -> int:
@@ -403,7 +482,7 @@ class RunLogWriter:
         try:
             return self._add_channel(topic, self._add_schema(schema_name, schema))
         except OSError as exc:
-            raise LogError(f"{self._name}: cannot write {what}: {exc.strerror or exc}") from None
+            raise self._fail(f"{what} channel", exc) from None
 
     def _put(self, channel: _Channel, log_time_ns: int, payload: bytes, what: str) -> None:
         """Append one Message record to the current chunk (one-step commit)."""
@@ -495,9 +574,8 @@ class RunLogWriter:
             totals[cid] = totals.get(cid, 0) + n
         try:
             self._write(chunk_head, compressed, *index_records)
-            self._f.flush()
         except OSError as exc:
-            raise LogError(f"{self._name}: cannot write chunk: {exc.strerror or exc}") from None
+            raise self._fail(f"chunk at byte {chunk_offset}", exc) from None
         chunk.offset = chunk_offset
         chunk.length = len(chunk_head) + len(compressed)
         chunk.start, chunk.end = start, end
@@ -727,9 +805,7 @@ class RunLogWriter:
         try:
             self._write(rec)
         except OSError as exc:
-            raise LogError(
-                f"{self._name}: cannot write metadata {name!r}: {exc.strerror or exc}"
-            ) from None
+            raise self._fail(f"metadata {name!r}", exc) from None
         self._metadata_index.append(pack_metadata_index(offset, len(rec), name))
 
     def add_attachment(
@@ -754,7 +830,7 @@ class RunLogWriter:
         try:
             self._write(rec)
         except OSError as exc:
-            raise LogError(f"{self._name}: cannot write {what}: {exc.strerror or exc}") from None
+            raise self._fail(what, exc) from None
         self._attachment_index.append(
             pack_attachment_index(
                 AttachmentIndex(
@@ -764,34 +840,54 @@ class RunLogWriter:
         )
 
     def flush(self) -> None:
-        """Write the chunk being built now (bounds what a SIGKILL can lose) and flush."""
+        """Write the chunk being built now (bounds what a SIGKILL can lose).
+
+        The file is unbuffered: what was written is in the OS once a call returns.
+        """
         if self._closed:
             raise self._closed_error("flush")
         self._finish_chunk()
-        try:
-            self._f.flush()
-        except OSError as exc:
-            raise LogError(f"{self._name}: cannot flush: {exc.strerror or exc}") from None
 
     def close(self) -> None:
-        """Write the last chunk, the summary and the footer; safe to call twice."""
+        """Write the last chunk, the summary and the footer, fsync and close the file.
+
+        Safe to call twice, and a no-op (nothing raised) after a failed write or a
+        failed ``__init__``. A failure here raises one LogError like a failed write.
+        """
         if self._closed:
             return
         self._closed = True
         try:
+            fd = self._fd
             try:
-                f = self._f
-                if f.tell() != self._pos:  # a write was interrupted: cut its partial bytes
-                    f.seek(self._pos)
-                    f.truncate()
-                self._finish_chunk()
+                if os.lseek(fd, 0, os.SEEK_CUR) != self._pos:
+                    # a write was interrupted (Ctrl-C): cut its partial bytes
+                    os.ftruncate(fd, self._pos)
+                    os.lseek(fd, self._pos, os.SEEK_SET)
+            except OSError as exc:
+                raise self._fail("the end of the log", exc) from None
+            self._finish_chunk()
+            try:
                 self._write_summary()
-                f.flush()
-                os.fsync(f.fileno())
-            finally:
-                self._f.close()
-        except OSError as exc:
-            raise LogError(f"{self._name}: cannot finish log file: {exc.strerror or exc}") from None
+            except OSError as exc:
+                raise self._fail("summary", exc) from None
+            try:
+                os.fsync(fd)
+            except OSError as exc:
+                self._failure = f"cannot finish log file: fsync: {_cause(exc)}"
+                self._error = LogError(f"{self._name}: {self._failure}")
+                raise self._error from None
+        finally:
+            with contextlib.suppress(OSError):
+                self._close_fd()
+
+    def __del__(self) -> None:
+        # dropped without close(): release the file; it reads as a log that was not closed
+        fd = getattr(self, "_fd", -1)
+        if fd >= 0:
+            self._fd = -1
+            with contextlib.suppress(OSError):
+                os.close(fd)
 
     def _write_summary(self) -> None:
         self._write(pack_data_end())
@@ -845,6 +941,13 @@ class RunLogWriter:
         parts.extend(offsets_part)
         summary = b"".join(parts)
         self._write(summary, pack_footer(summary_start, summary_offset_start, summary), MAGIC)
+
+
+def _cause(exc: OSError) -> str:
+    """An OSError as one line: ``No space left on device (errno 28)``."""
+    if exc.strerror:
+        return f"{exc.strerror} (errno {exc.errno})" if exc.errno else exc.strerror
+    return str(exc).replace("\n", " ") or type(exc).__name__
 
 
 def _hex(value: object) -> str:
