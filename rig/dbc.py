@@ -455,6 +455,16 @@ def _parse_dbc(text: str, file: str) -> Database:
             f"{file}: DBC syntax error at line 1 column 1: the file starts with a UTF-8 byte "
             "order mark (EF BB BF); DBC files are cp1252 text without one."
         )
+    if not text.strip():
+        raise DbcError(f"{file}: Expected DBC text (VERSION, BU_, BO_ ...), but the file is empty.")
+    nul = text.find("\0")
+    if nul >= 0:
+        line = _line_of(text, nul)
+        column = nul - text.rfind("\n", 0, nul)
+        raise DbcError(
+            f"{file}: DBC syntax error at line {line} column {column}: Expected DBC text, "
+            "but got a NUL byte (a binary file?)."
+        )
     _check_declared_messages(text, file)
     database = Database(strict=True)
     with _quiet_cantools():
