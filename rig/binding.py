@@ -388,11 +388,19 @@ class _Binder:
         for mname in rc.rest_bus:
             writers.setdefault(mname, []).append(REST_BUS)
             where_of.setdefault(mname, cfg.where("roles", rname, "rest_bus", mname))
+        # one writer per signal: two would make the value sent depend on the order of the nodes
+        signal_writer: dict[str, str] = {
+            f"{m}.{sig}": f"roles.{rname}.rest_bus.{m}" for m, sigs in rc.rest_bus.items() for sig in sigs}
         node_ports: dict[str, tuple[type[Model], Mapping[str, Port], Mapping[str, Port]]] = {}
         for nname in rc.nodes:
             nc = cfg.nodes[nname]
             node_ports[nname] = self.model_ports(nc)
             for port, ref in nc.outputs.items():
+                this = f"nodes.{nname}.outputs.{port}"
+                prev = signal_writer.setdefault(str(ref), this)
+                if prev != this:
+                    raise ConfigError(f'{cfg.where(*this.split("."))}: signal "{ref}" is already written by {prev}; '
+                                      "a signal has one writer.")
                 w = writers.setdefault(ref.message, [])
                 if nname not in w:
                     w.append(nname)

@@ -32,12 +32,14 @@ complete and says why the run ended.
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import math
 import signal
 import threading
 import time
 from array import array
+from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
@@ -51,6 +53,7 @@ from rig.binding import (
     NodePlan,
     RolePlan,
     RunPlan,
+    RxPlan,
     TxPlan,
     check_fault,
     plan_run,
@@ -61,7 +64,7 @@ from rig.clock import Clock, make_clock
 from rig.codec import CompiledMessage
 from rig.config import RigConfig
 from rig.e2e import E2EReceiver, E2ESpec, E2EStatus, E2ETransmitter
-from rig.errors import CodecError, ConfigError, LogError, RigError, RunError
+from rig.errors import BusError, CodecError, ConfigError, LogError, RigError, RunError
 from rig.faults import Fault, FaultHandle, apply_counter, apply_frames, apply_values
 from rig.model import Model
 from rig.sinks import LOG_CHUNK_SIZE, McapSink, NodeInfo, PortInfo, RunInfo, Sink
@@ -73,6 +76,9 @@ _E2E_GOOD = (E2EStatus.OK, E2EStatus.INITIAL)
 #: ``Message.$e2e`` as nodes read it: the status's position in :class:`rig.e2e.E2EStatus`.
 E2E_CODE: dict[E2EStatus, float] = {s: float(i) for i, s in enumerate(E2EStatus)}
 _NEVER = 1 << 62
+#: frames read per role and cycle at most (a classic CAN bus carries ~9 a millisecond at 1 Mbit/s):
+#: under a flood the rest wait for the next cycle (counted) and the loop keeps its schedule
+RX_FRAMES_PER_CYCLE = 256
 
 def percentiles_us(values: Iterable[int]) -> dict[str, float]:
     """p50 / p99 / p99.9 / max of ns samples, in µs (nearest-rank)."""
@@ -106,11 +112,18 @@ class RunStats:
     frames_ignored: int = 0
     error_frames: int = 0
     decode_errors: int = 0
+    frames_bad: int = 0  # not a CAN frame (id, length, flags): counted, logged as an event, dropped
+    frames_conflict: int = 0  # from another sender on an id this process sends
+    frames_extra: int = 0  # bad frames between a message's cycles (garbage, spoofers): ignored
+    range_errors: int = 0  # received values outside their DBC range: the message invalid, values held
+    rx_deferred: int = 0  # cycles that left frames queued for the next (the per-cycle RX budget)
+    send_errors: int = 0  # frames the bus refused (TX buffer full, bus off): counted, the run goes on
     e2e: dict[str, int] = field(default_factory=dict)
     timeouts: int = 0
     sim_time_ns: int = 0
     wall_time_ns: int = 0
     stopped_by: str = "duration"
+    error: str = ""  # why it failed, one line (stopped_by "error" / "log error")
 
     def summary(self) -> dict[str, Any]:
         rtf = self.sim_time_ns / self.wall_time_ns if self.wall_time_ns else 0.0
@@ -133,9 +146,16 @@ class RunStats:
             "frames_ignored": self.frames_ignored,
             "error_frames": self.error_frames,
             "decode_errors": self.decode_errors,
+            "frames_bad": self.frames_bad,
+            "frames_conflict": self.frames_conflict,
+            "frames_extra": self.frames_extra,
+            "range_errors": self.range_errors,
+            "rx_deferred": self.rx_deferred,
+            "send_errors": self.send_errors,
             "e2e_errors": {k: v for k, v in self.e2e.items() if v and k not in ("OK", "INITIAL")},
             "timeouts": self.timeouts,
             "stopped_by": self.stopped_by,
+            **({"error": self.error} if self.error else {}),
         }
 
     def format(self) -> str:
@@ -153,6 +173,12 @@ class RunStats:
             f"{s['error_frames']}  decode errors {s['decode_errors']}  E2E errors {s['e2e_errors'] or 0}  "
             f"timeouts {s['timeouts']}",
         ]
+        untrusted = {k: s[k] for k in ("frames_bad", "frames_conflict", "frames_extra", "range_errors",
+                                       "rx_deferred", "send_errors") if s[k]}
+        if untrusted:
+            lines.append("bad input: " + "  ".join(f"{k.replace('_', ' ')} {v}" for k, v in untrusted.items()))
+        if self.error:
+            lines.append(f"error: {self.error}")
         return "\n".join(lines)
 
 
@@ -169,24 +195,34 @@ class _Lazy:
 class _Rx:
     """A message this role receives from the bus (its live store: signals and statuses)."""
 
-    __slots__ = ("e2e", "last_ns", "local", "msg", "observed", "timed_out", "timeout_ns", "values")
+    __slots__ = ("due_ns", "e2e", "last_ns", "local", "msg", "observed", "range_check", "ranges", "timed_out",
+                 "timeout_ns", "values")
 
-    def __init__(self, msg: CompiledMessage, e2e: E2EReceiver | None, timeout_ns: int, values: dict[str, Any],
-                 local: bool, observed: bool) -> None:
+    def __init__(self, plan: RxPlan, period_ns: int) -> None:
+        msg = plan.message
         self.msg = msg
-        self.e2e = e2e
-        self.timeout_ns = timeout_ns
-        self.values = values
+        self.e2e = E2EReceiver(msg, plan.e2e) if plan.e2e else None
+        self.timeout_ns = plan.timeout_ns
+        self.values: dict[str, Any] = {**plan.initial, "$valid": 0.0, "$timeout": 0.0,
+                                       "$e2e": E2E_CODE[E2EStatus.INITIAL]}
         self.last_ns = 0
         self.timed_out = False
-        self.local = local  # also transmitted by a role of this process: its signals are logged at TX
-        self.observed = observed  # read by no port: timeouts are shown, not counted or logged
+        self.local = plan.local  # also transmitted by a role of this process: its signals are logged at TX
+        self.observed = plan.observed  # read by no port: timeouts are shown, not counted or logged
+        skip = (plan.e2e.crc_signal, plan.e2e.counter_signal) if plan.e2e else ()
+        self.ranges = {s.name: signal_range(plan.db_message, s.name) for s in plan.db_message.signals
+                       if s.name not in skip}
+        self.range_check = _range_checker(self.ranges)
+        # the next genuine frame is due a cycle after the last good one, less a quarter cycle of
+        # jitter (at least one base period); a bad frame before that is extra traffic on the id
+        cycle_ns = int(msg.cycle_time_ms or 0) * 1_000_000
+        self.due_ns = max(cycle_ns - cycle_ns // 4, period_ns) if cycle_ns else 0
 
 
 class _Tx:
     """A message this role transmits: values written by nodes, the last sent values, faults."""
 
-    __slots__ = ("e2e", "every", "faults", "msg", "name", "plan", "ranges", "sent", "values")
+    __slots__ = ("e2e", "every", "faults", "msg", "name", "plan", "ranges", "recent", "sent", "values")
 
     def __init__(self, plan: TxPlan) -> None:
         msg = plan.message
@@ -200,6 +236,7 @@ class _Tx:
         self.sent = _Sent(msg, plan.initial)
         self.faults: list[FaultHandle] = []
         self.ranges = {s.name: signal_range(plan.db_message, s.name) for s in plan.db_message.signals}
+        self.recent: deque[bytes] = deque(maxlen=8)  # shared per id by the rig: what this process sent
 
 
 class _Node:
@@ -230,6 +267,45 @@ class _Role:
         # no RX timeout can expire before this time: receptions only move deadlines later, so the
         # per-message check runs only once it has passed (then it is worked out again)
         self.timeouts_after_ns = -1
+
+
+_FD_LENGTHS = frozenset((0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64))
+
+
+def _frame_problem(frame: can.Message) -> str | None:
+    """Why a frame from the bus cannot be a CAN frame, or None: ids, lengths, flags."""
+    ident = frame.arbitration_id
+    ext = frame.is_extended_id
+    if not isinstance(ident, int) or ident < 0 or ident > (0x1FFFFFFF if ext or frame.is_error_frame else 0x7FF):
+        kind = "extended" if ext else "standard"
+        return f"{kind} frame id {ident!r} out of range (max 0x{0x1FFFFFFF if ext else 0x7FF:X})"
+    n = len(frame.data) if frame.data is not None else 0
+    if frame.is_fd:
+        if n not in _FD_LENGTHS or frame.is_remote_frame:
+            return f"CAN FD frame 0x{ident:X} with {n} data bytes{' and RTR' if frame.is_remote_frame else ''}"
+    elif n > 8:
+        return f"classic CAN frame 0x{ident:X} with {n} data bytes (max 8)"
+    return None
+
+
+def _range_checker(ranges: Mapping[str, tuple[float, float]]) -> Callable[[Mapping[str, Any]], str | None]:
+    """A function of decoded values: the first signal outside its DBC range, or None (generated:
+    one comparison chain, no loop)."""
+    bounded = {n: r for n, r in ranges.items() if math.isfinite(r[0]) or math.isfinite(r[1])}
+    if not bounded:
+        return lambda values: None
+    lines = ["def check(d):"]
+    consts: dict[str, Any] = {}
+    for i, (name, (lo, hi)) in enumerate(bounded.items()):
+        consts[f"n{i}"], consts[f"lo{i}"], consts[f"hi{i}"] = name, lo, hi
+        lines.append(f"    v = d[n{i}]")
+        lines.append(f"    if not lo{i} <= v <= hi{i}:")
+        lines.append(f"        return n{i}")
+    lines.append("    return None")
+    ns = dict(consts)
+    exec(compile("\n".join(lines), "<rig.loop range check>", "exec"), ns)
+    fn: Callable[[Mapping[str, Any]], str | None] = ns["check"]
+    return fn
 
 
 @dataclass(order=True)
@@ -281,10 +357,14 @@ class Rig:
         log_path: str | Path | bool | None = True,
         sinks: Iterable[Sink] = (),
         observe: bool = False,
+        rx_frames_per_cycle: int = RX_FRAMES_PER_CYCLE,
     ) -> None:
         plan = config if isinstance(config, RunPlan) else plan_run(config, roles=roles, bus=bus, observe=observe)
         self.plan = plan
         self.config = plan.config
+        if rx_frames_per_cycle < 1:
+            raise ConfigError(f"rx_frames_per_cycle: expected a value greater than or equal to 1, but got {rx_frames_per_cycle}.")
+        self.rx_frames_per_cycle = rx_frames_per_cycle
         self._closed = False
         self._roles: list[_Role] = []
         self._models: dict[str, Model] = {}
@@ -346,10 +426,7 @@ class Rig:
                 role.own_ids.add((tp.message.frame_id, tp.message.is_extended_frame))
             rx_by_name: dict[str, _Rx] = {}
             for xp in rp.rx:
-                values = dict(xp.initial)
-                values.update({"$valid": 0.0, "$timeout": 0.0, "$e2e": E2E_CODE[E2EStatus.INITIAL]})
-                rx = _Rx(xp.message, E2EReceiver(xp.message, xp.e2e) if xp.e2e else None, xp.timeout_ns, values,
-                         xp.local, xp.observed)
+                rx = _Rx(xp, plan.period_ns)
                 role.rx[(xp.message.frame_id, xp.message.is_extended_frame)] = rx
                 rx_by_name[xp.name] = rx
             for np_ in rp.nodes:
@@ -364,6 +441,13 @@ class Rig:
                 role.bus.set_filters(filters_for(role.rx.keys()))
         local = plan.local_tx
         self._local_tx_ids = {(plan.messages[m].frame_id, plan.messages[m].is_extended_frame) for m in local}
+        # the last payloads each role of this process sent per id: a frame received on such an id is
+        # ours (logged once, at TX) only if it is one of them; else another sender uses the id
+        self._recent: dict[tuple[int, bool], deque[bytes]] = {k: deque(maxlen=8) for k in self._local_tx_ids}
+        for role in self._roles:
+            for tx in role.tx:
+                tx.recent = self._recent[(tx.msg.frame_id, tx.msg.is_extended_frame)]
+        self._event_counts: dict[tuple[str, str], int] = {}
         self._known = {(m.frame_id, m.is_extended_frame): m for m in plan.messages.values()}
         self._e2e_specs: dict[str, E2ESpec | None] = {x.name: x.e2e for r in plan.roles for x in r.rx}
 
@@ -580,13 +664,13 @@ class Rig:
             if args.exc_value is not None:
                 thread_errors.append((args.thread.name if args.thread else "?", args.exc_value))
 
-        def on_sigint(signum: int, frame: FrameType | None) -> None:
-            stop.append("SIGINT")
+        def on_signal(signum: int, frame: FrameType | None) -> None:
+            stop.append(signal.Signals(signum).name)  # SIGINT (Ctrl-C) or SIGTERM: end the cycle, stop
 
         old_hook = threading.excepthook
         threading.excepthook = on_thread_exc
         in_main = threading.current_thread() is threading.main_thread()
-        old_sigint = signal.signal(signal.SIGINT, on_sigint) if in_main else None
+        old_handlers = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)} if in_main else {}
 
         roles = self._roles
         clamp = self.config.out_of_range == "clamp"
@@ -612,6 +696,7 @@ class Rig:
         s_stats = self._s_stats
         hooks = self._hooks
         view = self.view
+        budget = self.rx_frames_per_cycle
         wall_start = perf()
         if self._t0 is None:
             self._t0 = clock.now_ns()
@@ -633,7 +718,15 @@ class Rig:
 
                 # 1. RX
                 for role in endpoints:
-                    for frame in role.bus.drain():
+                    try:
+                        frames = role.bus.drain(budget)
+                    except BusError as exc:  # a malformed datagram, a bus gone: counted, the run goes on
+                        stats.frames_bad += 1
+                        self._limited(log_ns, "bus_error", role.name, str(exc), stats.frames_bad, role=role.name)
+                        frames = []
+                    if len(frames) >= budget:
+                        stats.rx_deferred += 1  # the rest next cycle: the loop keeps its schedule
+                    for frame in frames:
                         self._receive(role, frame, log_ns, t_rel, stats, e2e_counts)
                     if t_rel > role.timeouts_after_ns:
                         self._check_timeouts(role, t_rel, log_ns, stats)
@@ -715,16 +808,26 @@ class Rig:
             else:
                 stats.stopped_by = "duration" if end_k is not None else stats.stopped_by
         except BaseException as exc:
-            stats.stopped_by = "error" if not isinstance(exc, KeyboardInterrupt) else "SIGINT"
-            if isinstance(exc, RigError | Exception):
-                self._event(self._log_ns, "error", str(exc), reason=type(exc).__name__)
+            # the log says how and why the run ended, always
+            now_ns = epoch0 + k * period if virtual else clock.epoch_ns(clock.now_ns())
+            if isinstance(exc, KeyboardInterrupt):
+                stats.stopped_by = "SIGINT"
+            else:
+                stats.stopped_by = "log error" if isinstance(exc, LogError) else "error"
+                stats.error = " ".join(f"{type(exc).__name__}: {exc}".split())
+            for sink in list(self.sinks):
+                # a sink that fails now (a full disk) must not hide why the run ended
+                with contextlib.suppress(Exception):
+                    sink.event(now_ns, "error", stats.error or stats.stopped_by, {"reason": type(exc).__name__})
+            if isinstance(exc, LogError):  # a sink failed mid-run: the run failed (exit 1), the log says so
+                raise RunError(f"{self.config.path}: logging failed at t={k * period / 1e9:.6f} s: {exc}") from exc
             raise
         finally:
             self._k = k
             self._log_ns = epoch0 + k * period if virtual else clock.epoch_ns(clock.now_ns())
             threading.excepthook = old_hook
-            if in_main and old_sigint is not None:
-                signal.signal(signal.SIGINT, old_sigint)
+            for sig, old in old_handlers.items():
+                signal.signal(sig, old)
             stats.sim_time_ns = stats.cycles * period
             self._wall_ns += perf() - wall_start
             stats.wall_time_ns = self._wall_ns
@@ -764,23 +867,49 @@ class Rig:
 
     def _receive(self, role: _Role, frame: can.Message, log_ns: int, t_rel: int, stats: RunStats,
                  e2e_counts: dict[str, int]) -> None:
-        key = (frame.arbitration_id, frame.is_extended_id)
-        if key in role.own_ids and not frame.is_error_frame:
-            return  # our own frame echoed by the interface (udp_multicast delivers to itself)
+        """One frame from the bus: checked as untrusted input, then E2E, decode, DBC range.
+
+        A bad frame is counted, logged as what it is and dropped: the run goes on. The receive
+        state of a message (``$valid``) follows the frames its sender is due to send: a frame that
+        fails its checks while the next genuine frame is due (from ``cycle - tolerance`` after the
+        last good one) invalidates the message until a good frame comes (the last good values are
+        held, never the bad ones); a bad frame before that is extra traffic on the id (garbage, a
+        spoofer): counted and logged, ignored, and the E2E counter state is kept.
+        """
         stats.frames_in += 1
+        problem = _frame_problem(frame)
+        if problem is not None:
+            stats.frames_bad += 1
+            self._limited(log_ns, "bad_frame", role.name, f"{role.name}: {problem}", stats.frames_bad,
+                          id=frame.arbitration_id, extended=bool(frame.is_extended_id), fd=bool(frame.is_fd),
+                          dlc=frame.dlc, data=bytes(frame.data[:64]).hex())
+            return
+        key = (frame.arbitration_id, frame.is_extended_id)
         data = bytes(frame.data)
-        rx = role.rx.get(key)
-        if key in self._local_tx_ids and not frame.is_error_frame:
-            stats.frames_in_local += 1  # already given to the sinks at TX: each bus frame once
-        elif self._s_frame:
-            known = self._known.get(key)
-            name = "" if frame.is_error_frame or known is None else str(known.name)
-            for fn in self._s_frame:
-                fn(log_ns, "rx", frame, role.name, name)
         if frame.is_error_frame:
+            for fn in self._s_frame:
+                fn(log_ns, "rx", frame, role.name, "")
             stats.error_frames += 1
             self._event(log_ns, "error_frame", f"{role.name}: error frame 0x{frame.arbitration_id:X}", role=role.name)
             return
+        recent = self._recent.get(key)
+        if recent is not None and data in recent:
+            stats.frames_in_local += 1  # sent by a role of this process: given to the sinks at TX
+        else:
+            known = self._known.get(key)
+            name = "" if known is None else str(known.name)
+            for fn in self._s_frame:
+                fn(log_ns, "rx", frame, role.name, name)
+            if key in role.own_ids or recent is not None:
+                # someone else on the bus sends on an id this process sends: exactly what a test
+                # engineer must see (two ECUs on one id, a spoofer), never taken as data
+                stats.frames_conflict += 1
+                self._limited(log_ns, "id_conflict", f"{role.name}/{name}",
+                              f'{role.name}: frame 0x{frame.arbitration_id:X} ("{name}") from another sender '
+                              f"on an id this process sends", stats.frames_conflict, role=role.name, message=name)
+                if key in role.own_ids:
+                    return
+        rx = role.rx.get(key)
         if rx is None:
             if key in self._known:
                 stats.frames_ignored += 1  # in the DBC, but no node of this role reads it
@@ -788,21 +917,42 @@ class Rig:
                 stats.frames_unknown += 1
             return
         values = rx.values
-        if rx.e2e is not None:
-            status = rx.e2e.check(data)
+        bad: str | None = None
+        e2e = rx.e2e
+        if e2e is not None:
+            counter_before = e2e.last_counter
+            status = e2e.check(data)
             e2e_counts[status.name] += 1
             values["$e2e"] = E2E_CODE[status]
             if status not in _E2E_GOOD:
-                if values["$valid"] and not rx.observed:
-                    self._event(log_ns, "e2e", f'{role.name}: message "{rx.msg.name}" E2E {status.name}',
-                                role=role.name, message=rx.msg.name, status=status.name)
-                values["$valid"] = 0.0
+                bad = f"E2E {status.name}"
+        if bad is None:
+            try:
+                decoded = rx.msg.decode(data)
+            except CodecError as exc:
+                stats.decode_errors += 1
+                bad = f"decode: {exc}"
+            else:
+                out = rx.range_check(decoded)
+                if out is not None:
+                    stats.range_errors += 1
+                    lo, hi = rx.ranges[out]
+                    bad = (f'Expected signal "{out}" value from {lo:g} to {hi:g} in message "{rx.msg.name}", '
+                           f"but got {decoded[out]:g}")
+        if bad is not None:
+            if t_rel < rx.last_ns + rx.due_ns and values["$valid"]:
+                # before the next genuine frame is due: extra traffic on the id, ignored
+                stats.frames_extra += 1
+                if e2e is not None:
+                    e2e.last_counter = counter_before
+                self._limited(log_ns, "extra_frame", f"{role.name}/{rx.msg.name}",
+                              f'{role.name}: message "{rx.msg.name}": ignored a frame between its cycles ({bad})',
+                              stats.frames_extra, role=role.name, message=rx.msg.name)
                 return
-        try:
-            decoded = rx.msg.decode(data)
-        except CodecError as exc:
-            stats.decode_errors += 1
-            self._event(log_ns, "decode", f"{role.name}: {exc}", role=role.name, message=rx.msg.name)
+            if values["$valid"] and not rx.observed:
+                self._event(log_ns, "invalid", f'{role.name}: message "{rx.msg.name}" invalid: {bad}',
+                            role=role.name, message=rx.msg.name, reason=bad)
+            values["$valid"] = 0.0
             return
         values.update(decoded)
         rx.last_ns = t_rel
@@ -818,13 +968,33 @@ class Rig:
             for fsig in self._s_signals:
                 fsig(log_ns, rx.msg.name, decoded)
 
+    def _send_failed(self, role: _Role, message: str, exc: BusError, log_ns: int, stats: RunStats) -> None:
+        """The bus refused a frame (TX buffer full, bus off, no ACK): counted and logged; the run goes on."""
+        stats.send_errors += 1
+        self._limited(log_ns, "send_error", f"{role.name}/{message}", str(exc), stats.send_errors,
+                      role=role.name, message=message)
+
+    def _limited(self, log_ns: int, kind: str, key: str, text: str, total: int, **fields: Any) -> None:
+        """An event of a kind that can come in floods: the first 10 per key, then every 1000th."""
+        n = self._event_counts.get((kind, key), 0) + 1
+        self._event_counts[(kind, key)] = n
+        if n <= 10 or n % 1000 == 0:
+            self._event(log_ns, kind, text + (f" ({n} so far)" if n > 10 else ""), count=n, **fields)
+
     def _send(self, role: _Role, bus: RigBus, msg: CompiledMessage, data: bytes, t_rel: int, log_ns: int,
               stats: RunStats, decoded: Mapping[str, Any] | None) -> None:
         frame = can.Message(arbitration_id=msg.frame_id, is_extended_id=msg.is_extended_frame, data=data,
                             is_fd=msg.is_fd, timestamp=t_rel / 1e9)
-        bus.send(frame)
-        stats.frames_out += 1
         name = str(msg.name)
+        try:
+            bus.send(frame)
+        except BusError as exc:
+            self._send_failed(role, name, exc, log_ns, stats)
+            return
+        recent = self._recent.get((msg.frame_id, msg.is_extended_frame))
+        if recent is not None:
+            recent.append(data)
+        stats.frames_out += 1
         for fn in self._s_frame:
             fn(log_ns, "tx", frame, role.name, name)
         if decoded is not None:
@@ -841,7 +1011,12 @@ class Rig:
         # the hot path: _send inlined
         frame = can.Message(arbitration_id=msg.frame_id, is_extended_id=msg.is_extended_frame, data=data,
                             is_fd=msg.is_fd, timestamp=t_rel / 1e9)
-        role.bus.send(frame)
+        try:
+            role.bus.send(frame)
+        except BusError as exc:
+            self._send_failed(role, tx.name, exc, log_ns, stats)
+            return
+        tx.recent.append(data)
         stats.frames_out += 1
         if self._s_frame:
             name = tx.name

@@ -139,8 +139,14 @@ def test_e2e_crc_errors_are_counted_and_logged(tmp_path: Path) -> None:
     cfg = config_from(doc, tmp_path, "e2e_case")
     result = run(cfg, tmp_path, duration_s=4.0)
     assert result.stats.e2e["CRC_ERROR"] == 50
+    # each arrives 5 ms after a genuine frame, before the next is due: extra traffic on the id,
+    # counted and logged, and the message stays valid (the DECU never loses its flow feedback)
+    assert result.stats.frames_extra == 50
     events = [m for _, _, m in iter_messages(result.log_path, ["/rig/events"])]
-    assert any(e["kind"] == "e2e" and "CRC_ERROR" in e["text"] for e in events)
+    extra = [e for e in events if e["kind"] == "extra_frame"]
+    assert len(extra) == 10 + 0 and all("CRC_ERROR" in e["text"] and "EMFS_Fuel" in e["text"] for e in extra)
+    assert not [e for e in events if e["kind"] == "invalid"]
+    assert result.nodes["decu"].outputs["fault"] == 0
 
 
 def test_out_of_range_output_is_one_line_error(tmp_path: Path) -> None:

@@ -8,8 +8,8 @@ from typing import Any
 
 from rig.errors import ConfigError
 
-#: exit code of a run ended by Ctrl-C (128 + SIGINT), as shells report it
-EXIT_SIGINT = 130
+#: exit codes of a run ended by a signal (128 + the signal's number), as shells report them
+EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
 
 
 def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -65,7 +65,8 @@ def _run(args: argparse.Namespace) -> int:
             print(f"  {name}: {outs}")
         if result.log_path is not None:
             print(f"log: {result.log_path}")
-    if result.stats.stopped_by == "SIGINT":
-        print("rig: interrupted (SIGINT); the log is complete", flush=True)
-        return EXIT_SIGINT
+    code = EXIT_SIGNAL.get(result.stats.stopped_by)
+    if code is not None:
+        print(f"rig: interrupted ({result.stats.stopped_by}); the log is complete", flush=True)
+        return code
     return 0
