@@ -162,21 +162,31 @@ def node_values_at(path: Path, node: str, t_s: float, start_ns: int | None = Non
     return last
 
 
+def watch_for(messages: list[str]) -> RigBus:
+    """A bus that receives the frames of *messages*: open it before starting the process it
+    watches, so a starved test process (2 emulated CPUs, two rigs spinning) cannot miss them."""
+    db = load_dbc(DBC)
+    return open_bus(BUS, can_filters=filters_for((db.get_message_by_name(n).frame_id, False) for n in messages))
+
+
 def wait_for_frames(
-    proc: subprocess.Popen[bytes], messages: list[str], timeout: float = PROCESS_TIMEOUT_S
+    proc: subprocess.Popen[bytes], messages: list[str], timeout: float = PROCESS_TIMEOUT_S,
+    watch: RigBus | None = None,
 ) -> None:
-    """Return once a frame of each DBC message in *messages* was on vcan0 (while *proc* runs)."""
+    """Return once a frame of each DBC message in *messages* was on vcan0 (while *proc* runs);
+    frames already queued on *watch* (opened before *proc* started) count."""
     db = load_dbc(DBC)
     wanted = {db.get_message_by_name(name).frame_id: name for name in messages}
     seen: set[int] = set()
     deadline = time.monotonic() + timeout
-    with open_bus(BUS, can_filters=filters_for((ident, False) for ident in wanted)) as watch:
+    with watch if watch is not None else watch_for(messages) as bus:
         while seen != set(wanted):
-            assert proc.poll() is None, f"the process ended (exit code {proc.returncode}) first"
-            assert time.monotonic() < deadline, f"no {', '.join(wanted[i] for i in set(wanted) - seen)} in {timeout} s"
-            msg = watch.recv(0.5)
+            msg = bus.recv(0.5)
             if msg is not None:
                 seen.add(msg.arbitration_id)
+                continue
+            assert proc.poll() is None, f"the process ended (exit code {proc.returncode}) first"
+            assert time.monotonic() < deadline, f"no {', '.join(wanted[i] for i in set(wanted) - seen)} in {timeout} s"
 
 
 def node_values_at_sim(path: Path, node: str, t_s: float) -> tuple[int, dict[str, float]]:
@@ -494,7 +504,7 @@ def test_cansend_frames_reach_the_rigs_nodes(can_utils: None, tmp_path: Path) ->
 
 # -- a real ECU stand-in: killed mid-run -----------------------------------------------------------
 def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
-    plant_s = 10.0
+    plant_s = 15.0  # long enough for a starved test process (emulated CPUs) to watch it run
     plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
     db = load_dbc(DBC)
     fuel_cmd, fuel = db.get_message_by_name("DECU_FuelCmd"), db.get_message_by_name("EMFS_Fuel")
@@ -502,9 +512,10 @@ def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
     ecu = start(rig_command(config, "ecu", 600, ecu_log), tmp_path / "ecu.out")
     try:
         wait_for_frames(ecu, ["DECU_FuelCmd"])
+        watch = watch_for(["EMFS_Fuel"])
         plant = start(rig_command(config, "plant", plant_s, plant_log), tmp_path / "plant.out")
         try:
-            wait_for_frames(plant, ["EMFS_Fuel"])
+            wait_for_frames(plant, ["EMFS_Fuel"], watch=watch)
             time.sleep(2.0)  # the loop closed for a while
             assert plant.poll() is None and ecu.poll() is None
             kill_ns = time.time_ns()
