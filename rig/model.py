@@ -19,14 +19,30 @@ has a unit and a source (a seed equation, another seed, or ``chosen: reason``).
 from __future__ import annotations
 
 import math
+import os
+import stat
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any, ClassVar, Final
 
 import yaml
+from yaml.composer import ComposerError
+from yaml.constructor import ConstructorError
+from yaml.nodes import MappingNode, Node, ScalarNode, SequenceNode
 
 from rig.errors import ConfigError
+
+MAX_YAML_BYTES: Final = 16 * 1024 * 1024
+"""The largest YAML file (rig config, parameter file) :func:`read_yaml` reads."""
+
+MAX_ALIAS_NODES: Final = 10_000
+"""How many nodes YAML aliases may add to a document when expanded (a "billion laughs" adds 10^9)."""
+
+MAX_YAML_DEPTH: Final = 100
+"""How deep YAML collections may nest (Python's recursion limit would stop the parser anyway)."""
+
+_MERGE_TAG: Final = "tag:yaml.org,2002:merge"
 
 
 @dataclass(frozen=True)
@@ -47,12 +63,62 @@ class Param:
     source: str
 
 
-class Params(Mapping[str, Any]):
-    """Parameters of one model; ``params["k"]`` is the value, ``params.meta("k")`` the full record."""
+class Overrides(dict[str, Any]):
+    """Parameter overrides with the place they come from, for one-line errors that name it.
 
-    def __init__(self, entries: Mapping[str, Param], origin: str = "<inline>") -> None:
+    A rig config gives a node's ``params:`` mapping as ``Overrides(values,
+    "configs/x.yaml: nodes.fms.params")``; a model passes it on like any mapping, and
+    :meth:`Params.with_overrides` blames that place (and not the model's parameter file)
+    for an unknown name or a wrong value. ``prefix`` is the key prefix of a component's
+    share of a composite model's overrides (``"engine."``, see :func:`split_component_overrides`).
+    """
+
+    def __init__(self, values: Mapping[str, Any], origin: str, prefix: str = "") -> None:
+        super().__init__(values)
+        self.origin = origin
+        self.prefix = prefix
+
+
+def _short(value: Any, limit: int = 60) -> str:
+    """``repr(value)``, cut to about ``limit`` characters (a config may hold long tables)."""
+    text = repr(value)
+    return text if len(text) <= limit else f"{text[: limit - 3]}..."
+
+
+def _kind(value: Any) -> str | None:
+    """What a parameter value is, in words; None for a null value (any override fits it)."""
+    if value is None:
+        return None
+    if isinstance(value, bool):
+        return "true or false"
+    if isinstance(value, int | float):
+        return "a finite number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list | tuple):
+        return "a list"
+    if isinstance(value, Mapping):
+        return "a mapping"
+    return type(value).__name__
+
+
+class Params(Mapping[str, Any]):
+    """Parameters of one model; ``params["k"]`` is the value, ``params.meta("k")`` the full record.
+
+    ``origin`` names where the parameters come from (a parameter file); an overridden value
+    comes from elsewhere, which :meth:`origin_of` tells (``configs/x.yaml: nodes.fms.params.k``).
+    """
+
+    def __init__(
+        self, entries: Mapping[str, Param], origin: str = "<inline>", *, where: Mapping[str, str] | None = None
+    ) -> None:
         self._entries = dict(entries)
         self.origin = origin
+        self._where = dict(where or {})
+
+    def origin_of(self, key: str) -> str:
+        """Where the value of ``key`` comes from: the override's place, else :attr:`origin`."""
+        return self._where.get(key, self.origin)
 
     def __getitem__(self, key: str) -> Any:
         try:
@@ -76,64 +142,198 @@ class Params(Mapping[str, Any]):
     def number(self, key: str, *, minimum: float | None = None, maximum: float | None = None) -> float:
         """A finite scalar parameter, range-checked with a one-line error."""
         value = self[key]
+        where = self.origin_of(key)
         if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-            raise ConfigError(f'{self.origin}: parameter "{key}" must be a finite number, but got {value!r}.')
+            raise ConfigError(f'{where}: parameter "{key}" must be a finite number, but got {_short(value)}.')
         if minimum is not None and value < minimum:
             raise ConfigError(
-                f'{self.origin}: expected parameter "{key}" greater than or equal to {minimum}, but got {value}.'
+                f'{where}: expected parameter "{key}" greater than or equal to {minimum}, but got {value}.'
             )
         if maximum is not None and value > maximum:
             raise ConfigError(
-                f'{self.origin}: expected parameter "{key}" less than or equal to {maximum}, but got {value}.'
+                f'{where}: expected parameter "{key}" less than or equal to {maximum}, but got {value}.'
             )
         return float(value)
 
     def vector(self, key: str, *, length: int | None = None) -> list[float]:
         """A list of finite numbers."""
         value = self[key]
+        where = self.origin_of(key)
         if not isinstance(value, list) or not all(
             isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) for v in value
         ):
-            raise ConfigError(f'{self.origin}: parameter "{key}" must be a list of finite numbers, but got {value!r}.')
+            raise ConfigError(f'{where}: parameter "{key}" must be a list of finite numbers, but got {_short(value)}.')
         if length is not None and len(value) != length:
             raise ConfigError(
-                f'{self.origin}: parameter "{key}" must have {length} elements, but got {len(value)}.'
+                f'{where}: parameter "{key}" must have {length} elements, but got {len(value)}.'
             )
         return [float(v) for v in value]
 
     def with_overrides(self, overrides: Mapping[str, Any], origin: str) -> Params:
-        """A copy with some values replaced (from a rig config); unknown names are an error."""
+        """A copy with some values replaced (from a rig config).
+
+        ``origin`` names where the overrides come from; an :class:`Overrides` mapping names
+        its own place instead. An unknown name, or a value of another kind than the one it
+        replaces (a string for a number, a number for true/false ...), is a one-line error
+        naming that place; later errors on an overridden value name it too (:meth:`origin_of`).
+        A plain mapping's values are blamed on the parameter file, as before.
+        """
+        prefix = ""
+        placed = isinstance(overrides, Overrides)
+        if isinstance(overrides, Overrides):
+            origin, prefix = overrides.origin, overrides.prefix
         entries = dict(self._entries)
+        where = dict(self._where)
         for key, value in overrides.items():
+            label = f"{prefix}{key}"
             if key not in entries:
                 raise ConfigError(
-                    f'{origin}: unknown parameter "{key}" for {self.origin} '
-                    f"(have: {', '.join(sorted(entries))})."
+                    f'{origin}: unknown parameter "{label}" '
+                    f"(parameters of {self.origin}: {', '.join(sorted(entries)) or 'none'})."
                 )
             old = entries[key]
+            here = f"{origin}.{label}" if placed else origin
+            expected, got = _kind(old.value), _kind(value)
+            if expected is not None and got != expected:
+                raise ConfigError(
+                    f'{here}: parameter "{label}" must be {expected} like {_short(old.value)} '
+                    f"in {self.origin}, but got {_short(value)}."
+                )
             entries[key] = Param(value, old.unit, f"override in {origin}")
-        return Params(entries, self.origin)
+            if placed:
+                where[key] = here
+        return Params(entries, self.origin, where=where)
 
     def table(self) -> list[tuple[str, Any, str, str]]:
         """(name, value, unit, source) rows, for reports and log metadata."""
         return [(k, p.value, p.unit, p.source) for k, p in self._entries.items()]
 
 
-def read_yaml(path: str | Path, what: str) -> tuple[Any, str]:
+class _RigLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, stricter: a duplicate key, a recursive alias or aliases that expand
+    the document by more than :data:`MAX_ALIAS_NODES` nodes are errors (with their line), found
+    on the composed node graph before any Python object is built."""
+
+    _depth = 0
+
+    def compose_node(self, parent: Node | None, index: Any) -> Node | None:
+        self._depth += 1
+        try:
+            if self._depth > MAX_YAML_DEPTH:
+                event = self.peek_event()  # type: ignore[no-untyped-call]
+                raise ComposerError(None, None, f"collections nested deeper than {MAX_YAML_DEPTH} levels",
+                                    event.start_mark)
+            node: Node | None = super().compose_node(parent, index)
+            return node
+        finally:
+            self._depth -= 1
+
+    def compose_document(self) -> Node | None:
+        node: Node | None = super().compose_document()
+        if node is not None:
+            self._check_graph(node)
+        return node
+
+    def construct_object(self, node: Node, deep: bool = False) -> Any:
+        try:
+            return super().construct_object(node, deep)
+        except (ValueError, OverflowError) as exc:  # e.g. "2001-13-45" as a timestamp, "!!int x"
+            raise ConstructorError(None, None, f"cannot read {node.tag.rsplit(':', 1)[-1]} value: {exc}",
+                                   node.start_mark) from None
+
+    @staticmethod
+    def _children(node: Node) -> list[Node]:
+        if isinstance(node, MappingNode):
+            return [n for pair in node.value for n in pair]
+        if isinstance(node, SequenceNode):
+            return list(node.value)
+        return []
+
+    def _check_graph(self, root: Node) -> None:
+        size: dict[int, int] = {}  # expanded node count of each node done
+        open_: set[int] = set()  # nodes whose children are being visited (a cycle comes back to one)
+        added = 0  # nodes the aliases add when expanded
+        stack: list[tuple[Node, bool]] = [(root, False)]
+        while stack:
+            node, done = stack.pop()
+            key = id(node)
+            children = self._children(node)
+            if done:
+                open_.discard(key)
+                size[key] = 1 + sum(size[id(c)] for c in children)
+                continue
+            if key in size:  # an alias of a node already read
+                added += size[key]
+                if added > MAX_ALIAS_NODES:
+                    raise ConstructorError(
+                        None, None,
+                        f"aliases expand the document by more than {MAX_ALIAS_NODES} nodes "
+                        f"(the node aliased here expands to {size[key]}); refused",
+                        node.start_mark,
+                    )
+                continue
+            if key in open_:
+                raise ConstructorError(None, None, "recursive alias (a node that contains itself)", node.start_mark)
+            if isinstance(node, MappingNode):
+                self._check_keys(node)
+            open_.add(key)
+            stack.append((node, True))
+            stack.extend((c, False) for c in reversed(children))
+
+    def _check_keys(self, node: MappingNode) -> None:
+        first: dict[Any, Node] = {}
+        for key_node, _ in node.value:
+            if not isinstance(key_node, ScalarNode) or key_node.tag == _MERGE_TAG:
+                continue  # "<<: *base" merges keys that the mapping's own keys may override
+            key = self.construct_object(key_node)
+            try:
+                seen = first.get(key)
+            except TypeError:
+                continue  # unhashable: the constructor reports it
+            if seen is not None:
+                raise ConstructorError(
+                    None, None, f'duplicate key "{key}" (first at line {seen.start_mark.line + 1})',
+                    key_node.start_mark,
+                )
+            first[key] = key_node
+
+
+def read_yaml(path: str | Path, what: str, *, max_bytes: int = MAX_YAML_BYTES) -> tuple[Any, str]:
     """Parsed document and text of a YAML file; errors are one line naming the file (and the
-    line and column of a syntax error). ``what`` names the file's role, e.g. "parameter file"."""
+    line and column of a syntax error, a duplicate key, an alias expansion refused).
+
+    ``what`` names the file's role, e.g. "parameter file". At most ``max_bytes`` are read
+    (a device such as /dev/zero included); the text must be UTF-8.
+    """
     p = Path(path)
     try:
-        text = p.read_text(encoding="utf-8")
+        with p.open("rb") as f:
+            data = f.read(max_bytes + 1)
+            info = os.fstat(f.fileno())
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read {what}: {exc.strerror or exc}.") from None
+    if len(data) > max_bytes:
+        got = f"{info.st_size} bytes" if stat.S_ISREG(info.st_mode) else "more"
+        raise ConfigError(f"{p}: expected a {what} of at most {max_bytes} bytes, but got {got}.")
     try:
-        return yaml.safe_load(text), text
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        line = data.count(b"\n", 0, exc.start) + 1
+        raise ConfigError(
+            f"{p}: expected a {what} in UTF-8, but byte 0x{data[exc.start]:02X} at line {line} is not UTF-8."
+        ) from None
+    try:
+        return yaml.load(text, Loader=_RigLoader), text
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""
         problem = getattr(exc, "problem", None) or str(exc).splitlines()[0]
+        context = getattr(exc, "context", None)
+        if context and problem.startswith("but "):  # "expected a single document ..., but found another"
+            problem = f"{context}, {problem}"
         raise ConfigError(f"{p}: YAML error{where}: {problem}.") from None
+    except RecursionError:  # a key nested deep inside a key (compose_node counts only values)
+        raise ConfigError(f"{p}: YAML error: collections nested too deep to read.") from None
 
 
 def load_params(path: str | Path) -> Params:
@@ -164,8 +364,17 @@ def params_from_mapping(doc: Any, origin: str) -> Params:
 
 def split_component_overrides(params: Mapping[str, Any], components: tuple[str, ...], origin: str) -> dict[str, dict[str, Any]]:
     """Overrides for a composite model: ``{"engine.x": 1, "step_s": 2}`` ->
-    ``{"engine": {"x": 1}, ..., "self": {"step_s": 2}}``; an unknown prefix is a one-line error."""
-    out: dict[str, dict[str, Any]] = {c: {} for c in (*components, "self")}
+    ``{"engine": {"x": 1}, ..., "self": {"step_s": 2}}``; an unknown prefix is a one-line error.
+
+    When ``params`` is an :class:`Overrides`, so is each share (same place, the component's
+    prefix), and errors name that place instead of ``origin``."""
+    prefix = ""
+    if isinstance(params, Overrides):
+        origin, prefix = params.origin, params.prefix
+        out: dict[str, dict[str, Any]] = {c: Overrides({}, origin, f"{prefix}{c}.") for c in components}
+        out["self"] = Overrides({}, origin, prefix)
+    else:
+        out = {c: {} for c in (*components, "self")}
     for key, value in params.items():
         head, dot, rest = str(key).partition(".")
         if dot and head in components:
@@ -174,7 +383,7 @@ def split_component_overrides(params: Mapping[str, Any], components: tuple[str, 
             out["self"][str(key)] = value
         else:
             raise ConfigError(
-                f'{origin}: parameter "{key}" names no component (prefix with one of {", ".join(components)}).'
+                f'{origin}: parameter "{prefix}{key}" names no component (prefix with one of {", ".join(components)}).'
             )
     return out
 
