@@ -10,9 +10,15 @@ A *bus spec* names a python-can interface, a channel and typed options::
     udp_multicast:239.74.163.2                     cross-process, private netns only
     {interface: pcan, channel: PCAN_USBBUS1, bitrate: 500000, fd: true}   (YAML)
 
-Option values are typed: decimal or ``0x`` integers, floats, ``true``/``false``,
-anything else a string (quote it, ``name="a b"``, to keep a string with spaces
-or one that looks like a number). A channel made of digits is an ``int``.
+Option values are typed. The options python-can's interfaces share
+(:data:`OPTION_TYPES`: ``bitrate``, ``data_bitrate``, ``fd``, ``receive_own_messages``,
+``port`` ...) are parsed and checked strictly as their type, in a spec string and in a
+mapping alike: integers (decimal or ``0x``) in their range, booleans only as
+``true``/``false``/``1``/``0``/``yes``/``no``; anything else is an error. Any other
+option is passed to the backend typed by its look: decimal or ``0x`` integers, floats,
+``true``/``false``, anything else a string (quote it, ``name="a b"``, to keep a string
+with spaces or one that looks like a number). An unquoted value holds no ``=``.
+A channel made of digits is an ``int``.
 Interface names are python-can's (:data:`can.interfaces.BACKENDS`, which also
 holds third-party interfaces registered through the ``can.interface`` entry
 point) plus the aliases in :data:`INTERFACE_ALIASES` (``vcan`` -> socketcan).
@@ -53,12 +59,13 @@ from __future__ import annotations
 
 import errno
 import ipaddress
+import math
 import re
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from types import TracebackType
-from typing import Any, Final, Self
+from typing import Any, Final, Literal, Self
 
 import can
 import can.interfaces
@@ -84,11 +91,114 @@ SOCKETCAN_FILTER_MAX: Final = 512
 
 _RESERVED_OPTIONS: Final = frozenset({"interface", "channel", "can_filters"})
 _KEY_RE: Final = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
-_TOKEN_RE: Final = re.compile(r"""(?P<key>[^\s=]+)=(?P<value>"[^"]*"|'[^']*'|[^\s"']+)(?=\s|\Z)""")
+_TOKEN_RE: Final = re.compile(r"""(?P<key>[^\s=]+)=(?P<value>"[^"]*"|'[^']*'|[^\s"'=]+)(?=\s|\Z)""")
 _INT_RE: Final = re.compile(r"[-+]?\d+\Z")
 _HEX_RE: Final = re.compile(r"[-+]?0[xX][0-9a-fA-F]+\Z")
 _FLOAT_RE: Final = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+(?=[eE]))(?:[eE][-+]?\d+)?\Z")
 _FD_PROTOCOLS: Final = frozenset({can.CanProtocol.CAN_FD, can.CanProtocol.CAN_FD_NON_ISO})
+
+
+_TRUE: Final = frozenset({"true", "1", "yes"})
+_FALSE: Final = frozenset({"false", "0", "no"})
+
+
+@dataclass(frozen=True)
+class OptionType:
+    """The type of a known bus option: how its value is parsed and checked."""
+
+    kind: Literal["int", "float", "bool", "str"]
+    minimum: float | None = None
+    maximum: float | None = None
+
+    def describe(self) -> str:
+        """What a value must be, in words (for one-line errors)."""
+        if self.kind == "bool":
+            return "true or false (or 1/0, yes/no)"
+        if self.kind == "str":
+            return "a string"
+        text = "an integer" if self.kind == "int" else "a number"
+        if self.minimum is not None and self.maximum is not None:
+            return f"{text} in {self.minimum:g}..{self.maximum:g}"
+        if self.minimum is not None:
+            return f"{text} greater than or equal to {self.minimum:g}"
+        return text
+
+    def from_text(self, text: str) -> int | float | bool | str | None:
+        """The value ``text`` spells (quotes already removed), or None when it spells none."""
+        if self.kind == "str":
+            return text
+        if self.kind == "bool":
+            lowered = text.lower()
+            return True if lowered in _TRUE else False if lowered in _FALSE else None
+        if _INT_RE.match(text):
+            value: int | float = int(text, 10)
+        elif _HEX_RE.match(text):
+            value = int(text, 16)
+        elif self.kind == "float" and _FLOAT_RE.match(text):
+            value = float(text)
+        else:
+            return None
+        return self.from_value(value)
+
+    def from_value(self, value: object) -> int | float | bool | str | None:
+        """``value`` (from a YAML mapping) as this type, or None when it does not fit."""
+        if self.kind == "str":
+            return value if isinstance(value, str) else None
+        if self.kind == "bool":
+            if isinstance(value, bool):
+                return value
+            if isinstance(value, int) and value in (0, 1):
+                return bool(value)
+            return self.from_text(value) if isinstance(value, str) else None
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return None
+        if self.kind == "int" and not isinstance(value, int):
+            return None
+        if not math.isfinite(value):
+            return None
+        if (self.minimum is not None and value < self.minimum) or (
+            self.maximum is not None and value > self.maximum
+        ):
+            return None
+        return value if self.kind == "int" else float(value)
+
+
+OPTION_TYPES: dict[str, OptionType] = {
+    "bitrate": OptionType("int", 1),
+    "data_bitrate": OptionType("int", 1),
+    "fd": OptionType("bool"),
+    "receive_own_messages": OptionType("bool"),
+    "local_loopback": OptionType("bool"),
+    "ignore_rx_error_frames": OptionType("bool"),
+    "preserve_timestamps": OptionType("bool"),
+    "single_handle": OptionType("bool"),
+    "accept_virtual": OptionType("bool"),
+    "port": OptionType("int", 1, 65535),
+    "hop_limit": OptionType("int", 1, 255),
+    "rx_queue_size": OptionType("int", 0),
+    "serial": OptionType("int", 0),
+    "f_clock": OptionType("int", 1),
+    "app_name": OptionType("str"),
+}
+"""Plug-in point: option name -> its type, for the options python-can's interfaces share.
+A spec string's value of such an option is parsed as that type, a mapping's value checked
+against it; a value that does not fit is a :class:`~rig.errors.BusError`."""
+
+
+def _typed_option(key: str, value: object, spec: object, *, text: bool, quoted: bool = False) -> Any:
+    """The value of option ``key`` for the backend: strictly typed when the option is known.
+
+    ``text``: ``value`` is the token of a spec string (its quotes removed when ``quoted``),
+    else a mapping's value, given as it is to an unknown option.
+    """
+    kind = OPTION_TYPES.get(key)
+    if kind is None:
+        return _parse_value(value) if text and not quoted and isinstance(value, str) else value
+    typed = kind.from_text(value) if text and isinstance(value, str) else kind.from_value(value)
+    if typed is None:
+        shown = f'"{value}"' if isinstance(value, str) else repr(value)
+        raise BusError(f'Expected option "{key}" to be {kind.describe()} in bus spec "{spec}", but got {shown}.')
+    return typed
 
 
 def known_interfaces() -> list[str]:
@@ -196,11 +306,13 @@ def _parse_spec_string(spec: str) -> BusSpec:
             token = rest[position:].split(maxsplit=1)[0]
             raise BusError(
                 f'Malformed option "{token}" in bus spec "{spec}"; expected key=value '
-                "(value int, float, true/false or string)."
+                "(value int, float, true/false or string; quote a value that holds spaces or =)."
             )
         key = match["key"]
         _check_option_key(key, options, spec)
-        options[key] = _parse_value(match["value"])
+        raw = match["value"]
+        quoted = len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "\"'"
+        options[key] = _typed_option(key, raw[1:-1] if quoted else raw, spec, text=True, quoted=quoted)
         position = match.end()
         while position < len(rest) and rest[position].isspace():
             position += 1
@@ -238,7 +350,7 @@ def _parse_spec_mapping(spec: Mapping[str, Any]) -> BusSpec:
         if not isinstance(key, str) or not _KEY_RE.match(key):
             raise BusError(f"Malformed option key {key!r} in bus spec {shown}.")
         _check_option_key(key, options, shown)
-        options[key] = value
+        options[key] = _typed_option(key, value, shown, text=False)
     return BusSpec(interface, channel, options)
 
 
@@ -726,10 +838,12 @@ __all__ = [
     "EXTENDED_ID_MAX",
     "INTERFACE_ALIASES",
     "KERNEL_FILTERING_INTERFACES",
+    "OPTION_TYPES",
     "SOCKETCAN_FILTER_MAX",
     "STANDARD_ID_MAX",
     "BusSpec",
     "FrameFilter",
+    "OptionType",
     "RigBus",
     "filters_for",
     "known_interfaces",

@@ -156,6 +156,63 @@ def test_not_a_spec() -> None:
     assert "int 42" in one_line(exc)
 
 
+@pytest.mark.parametrize(
+    ("spec", "needle"),
+    [
+        ("virtual:x bitrate=500000=x", 'Malformed option "bitrate=500000=x"'),
+        ("virtual:x name=a=b", 'Malformed option "name=a=b"'),
+        ("virtual:x receive_own_messages=maybe", 'option "receive_own_messages" to be true or false'),
+        ("virtual:x fd=2", 'option "fd" to be true or false'),
+        ("pcan:P bitrate=0", 'option "bitrate" to be an integer greater than or equal to 1'),
+        ("pcan:P bitrate=-500000", 'but got "-500000"'),
+        ("pcan:P bitrate=5e5", 'option "bitrate" to be an integer'),
+        ("pcan:P bitrate=500k", 'but got "500k"'),
+        ("kvaser:0 bitrate=500000 data_bitrate=fast", 'option "data_bitrate"'),
+        ("udp_multicast:239.74.163.2 port=70000", 'option "port" to be an integer in 1..65535'),
+        ({"interface": "pcan", "bitrate": True}, 'option "bitrate" to be an integer'),
+        ({"interface": "pcan", "bitrate": 500000.0}, "but got 500000.0"),
+        ({"interface": "pcan", "bitrate": "500000"}, 'but got "500000"'),
+        ({"interface": "pcan", "fd": "maybe"}, 'option "fd" to be true or false'),
+        ({"interface": "pcan", "fd": 2}, 'option "fd" to be true or false'),
+    ],
+)
+def test_known_options_are_typed_strictly(spec: str | dict[str, Any], needle: str) -> None:
+    with pytest.raises(BusError) as exc:
+        parse_bus_spec(spec)
+    text = one_line(exc)
+    assert needle in text and "bus spec" in text
+
+
+@pytest.mark.parametrize(
+    ("spec", "options"),
+    [
+        ("virtual:x receive_own_messages=yes fd=0", {"receive_own_messages": True, "fd": False}),
+        ("virtual:x receive_own_messages=No fd=1", {"receive_own_messages": False, "fd": True}),
+        ("pcan:P bitrate=0x7A120", {"bitrate": 500000}),
+        ('pcan:P bitrate="250000"', {"bitrate": 250000}),
+        ("vector:0 app_name=123", {"app_name": "123"}),
+        ("virtual:x name='a=b'", {"name": "a=b"}),
+        ({"interface": "pcan", "fd": "yes", "bitrate": 500000}, {"fd": True, "bitrate": 500000}),
+        ({"interface": "pcan", "fd": 1}, {"fd": True}),
+        ({"interface": "pcan", "custom": "500"}, {"custom": "500"}),  # unknown: as YAML gave it
+    ],
+)
+def test_known_options_typed_values(spec: str | dict[str, Any], options: dict[str, Any]) -> None:
+    got = parse_bus_spec(spec).options
+    assert got == options
+    assert [type(v) for v in got.values()] == [type(v) for v in options.values()]
+
+
+def test_receive_own_messages_maybe_is_not_true() -> None:
+    # before strict typing, "maybe" reached open_bus as a string and bool("maybe") is True
+    with pytest.raises(BusError):
+        open_bus("virtual:rigtest_maybe receive_own_messages=maybe")
+    with open_bus("virtual:rigtest_maybe receive_own_messages=no") as a, open_bus("virtual:rigtest_maybe") as b:
+        a.send(can.Message(arbitration_id=0x10, is_extended_id=False, data=b"\x01"))
+        assert a.recv(0.05) is None  # no echo of its own frame
+        assert b.recv(1.0) is not None
+
+
 def test_register_alias() -> None:
     register_alias("rigtest_virt", "virtual")
     try:
