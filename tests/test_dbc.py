@@ -814,3 +814,79 @@ def test_garbage_file_gives_short_one_line_error(tmp_path: Path) -> None:
     message = str(info.value)
     _assert_one_line(message, str(path), "DBC syntax error at line 1")
     assert len(message) < len(str(path)) + 300
+
+
+# --------------------------------------------------------------------------- comments are true
+
+
+def _readme_meanings() -> dict[str, str]:
+    """Signal name -> the "meaning / source" cell of its row in dbc/README.md."""
+    rows: dict[str, str] = {}
+    for line in (DBC_DIR / "README.md").read_text(encoding="utf-8").splitlines():
+        if line.startswith("| `"):
+            cells = [cell.strip() for cell in line.strip("|").split("|")]
+            rows[cells[0].strip("`")] = cells[-1]
+    return rows
+
+
+@pytest.mark.parametrize("path", PROJECT_DBCS, ids=lambda p: p.name)
+def test_readme_tables_say_what_the_dbc_comments_say(path: Path) -> None:
+    rows = _readme_meanings()
+    for message in load_dbc(path).messages:
+        for signal in message.signals:
+            if signal.name in (crc_signal_name(message), counter_signal_name(message)):
+                continue
+            expected = signal.comment or ""
+            if signal.choices:
+                values = ", ".join(f"{int(k)} {v}" for k, v in sorted(signal.choices.items()))
+                expected += f" Values: {values}."
+            assert rows.get(signal.name) == expected, signal.name
+
+
+def _emfs_comment(message: str, signal: str) -> str:
+    comment = load_dbc(EMFS).get_message_by_name(message).get_signal_by_name(signal).comment
+    assert comment is not None
+    return comment
+
+
+def test_fuel_meter_cmd_states_the_realised_dc_gain() -> None:
+    from plant_models.emfs.fuel_metering import FuelMeteringSystem
+
+    fms = FuelMeteringSystem()
+    fms.reset()
+    fms.inputs.update(command_v=1.0, cutoff=0.0, backup=0.0)
+    for k in range(20_000):  # 20 s at 1 ms: settled (time constant 0.19 s)
+        fms.step(k * 1e-3, 1e-3)
+    gain_v, gain_pph = fms.outputs["flow_v"], fms.outputs["flow_pph"]
+    comment = _emfs_comment("DECU_FuelCmd", "FuelMeterCmd")
+    assert f"DC gain {gain_v:.3f} V/V" in comment, (gain_v, comment)
+    assert f"{gain_pph:.1f} PPH per command volt" in comment, (gain_pph, comment)
+    assert f"{10 * gain_pph:.0f} PPH at 10 V" in comment
+    for sig in ("FuelFlow", "FuelFlowVoltage"):
+        assert f"{gain_v:.3f}" in _emfs_comment("EMFS_Fuel", sig) or (
+            f"{gain_pph:.1f} PPH per FuelMeterCmd volt" in _emfs_comment("EMFS_Fuel", sig)
+        ), sig
+
+
+def test_fuel_flow_comments_match_the_cutoff_and_backup_behaviour() -> None:
+    from plant_models.emfs.fuel_metering import FuelMeteringSystem
+
+    fms = FuelMeteringSystem()
+    fms.reset()
+    fms.inputs.update(command_v=2.0, cutoff=1.0, backup=0.0)
+    for k in range(5000):
+        fms.step(k * 1e-3, 1e-3)
+    assert fms.outputs["flow_pph"] == 0.0 and fms.outputs["flow_v"] > 3.5
+    assert fms.outputs["valve_pct"] > 0.0
+    flow = _emfs_comment("EMFS_Fuel", "FuelFlow")
+    assert "0 while CutoffSolenoid = 1" in flow and "= 100 x FuelFlowVoltage" not in flow
+    assert "whatever the cutoff" in _emfs_comment("EMFS_Fuel", "FuelFlowVoltage")
+    assert "ignores the cutoff" in _emfs_comment("EMFS_Fuel", "MeteringValvePosition")
+    fms.inputs.update(command_v=0.0, cutoff=0.0, backup=1.0)
+    for k in range(5000):
+        fms.step(k * 1e-3, 1e-3)
+    backup = fms.outputs["flow_pph"]
+    assert backup > 0.0
+    assert f"at least {backup:.0f} PPH while BackupFlowSolenoid = 1" in flow
+    full = 100.0 * backup / fms.outputs["valve_pct"]
+    assert f"flow / {full:.0f} PPH" in _emfs_comment("EMFS_Fuel", "MeteringValvePosition")
