@@ -437,8 +437,10 @@ class Rig:
                 for i in np_.inputs:
                     src = tx_by_name[i.ref.message].values if i.source == "tx" else rx_by_name[i.ref.message].values
                     node.inputs.append((i.port, src, i.ref.signal))
-            if role.bus.kernel_filtering and role.gateway is None:  # below Python: unread frames never arrive
-                role.bus.set_filters(filters_for(role.rx.keys()))
+            if role.bus.kernel_filtering and role.gateway is None:
+                # below Python: unread frames never arrive; the ids the role sends pass too, so another
+                # sender on them (an id conflict) is seen (no interface returns a socket's own frames)
+                role.bus.set_filters(filters_for([*role.rx.keys(), *role.own_ids]))
         local = plan.local_tx
         self._local_tx_ids = {(plan.messages[m].frame_id, plan.messages[m].is_extended_frame) for m in local}
         # the last payloads each role of this process sent per id: a frame received on such an id is
