@@ -8,7 +8,7 @@ Example (``configs/emfs_fuel.yaml``)::
     clock: virtual                         # or wall
     period_us: 1000                        # base period; node periods are integer multiples
     duration_s: 30
-    log: {path: runs/{name}-{stamp}.mcap}  # or log: false
+    log: {path: runs/{name}-{stamp}.mcap}  # or log: false; placeholders {name} {stamp} {roles}
     roles:                                 # one bus endpoint per role; a process runs one or several
       plant: {nodes: [fms, operator], rest_bus: {EMFS_Supply: {SupplyPressure: 9.0}}}
       ecu:   {nodes: [decu]}
@@ -45,17 +45,24 @@ from __future__ import annotations
 
 import math
 import re
+import string
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from rig.bus import parse_bus_spec
 from rig.clock import WAIT_MODES, WaitMode
-from rig.errors import ConfigError
+from rig.errors import BusError, ConfigError
 from rig.faults import FAULT_KINDS, Fault, make_fault
-from rig.model import read_yaml
+from rig.model import Overrides, read_yaml
 
 STATUS_SIGNALS = ("$valid", "$timeout", "$e2e")
+LOG_PLACEHOLDERS = ("name", "stamp", "roles")
+"""What ``log.path`` may hold: ``{name}`` (the config's), ``{stamp}`` (UTC start time, or "virtual"),
+``{roles}`` (the roles run here, joined by "+")."""
+MAX_DURATION_S = 1e7
+"""The longest run, fault window or time a config may give (about 116 days) [s]."""
 _REF = re.compile(r"^([A-Za-z_][A-Za-z0-9_]*)\.(\$?[A-Za-z_][A-Za-z0-9_]*)$")
 
 
@@ -162,14 +169,54 @@ def _unknown(doc: Mapping[str, Any], allowed: set[str], where: str) -> None:
     _expect(not extra, where, f"unknown key(s) {', '.join(map(str, extra))} (allowed: {', '.join(sorted(allowed))}).")
 
 
-def _number(doc: Mapping[str, Any], key: str, where: str, default: float, *, minimum: float, integer: bool = False) -> float:
+def _at(where: str, key: object) -> str:
+    """``configs/x.yaml: key`` at the top level, else ``configs/x.yaml: nodes.fms.key``."""
+    return f"{where}{key}" if where.endswith(": ") else f"{where}.{key}"
+
+
+def _number(doc: Mapping[str, Any], key: str, where: str, default: float, *, minimum: float, maximum: float,
+            integer: bool = False, above: bool = False) -> float:
+    """A finite number in [minimum, maximum] (``above``: greater than ``minimum``)."""
     value = doc.get(key, default)
+    at = _at(where, key)
     ok = isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value)
-    _expect(ok, f"{where}.{key}", f"must be a number, but got {value!r}.")
+    _expect(ok, at, f"must be a number, but got {value!r}.")
     if integer:
-        _expect(float(value).is_integer(), f"{where}.{key}", f"must be a whole number, but got {value}.")
-    _expect(value >= minimum, f"{where}.{key}", f"expected a value greater than or equal to {minimum}, but got {value}.")
+        _expect(float(value).is_integer(), at, f"must be a whole number, but got {value}.")
+    if above:
+        _expect(value > minimum, at, f"expected a value greater than {minimum:g}, but got {value}.")
+    _expect(value >= minimum, at, f"expected a value greater than or equal to {minimum:g}, but got {value}.")
+    _expect(value <= maximum, at, f"expected a value less than or equal to {maximum:g}, but got {value}.")
     return float(value)
+
+
+def _bus_spec(spec: Any, where: str) -> str | dict[str, Any]:
+    """A bus spec (string or mapping) checked now with :func:`rig.bus.parse_bus_spec`; its error
+    names this file and key."""
+    _expect(isinstance(spec, str | Mapping), where, f"must be a bus spec string or mapping, but got {spec!r}.")
+    try:
+        parse_bus_spec(spec)
+    except BusError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+    return spec if isinstance(spec, str) else dict(spec)
+
+
+def _log_path(value: Any, where: str) -> str:
+    """``log.path`` with only the placeholders of :data:`LOG_PLACEHOLDERS` (checked by formatting it now)."""
+    _expect(isinstance(value, str) and value.strip() != "", where,
+            f"must be a file path (use log: false for no log), but got {value!r}.")
+    known = ", ".join(f"{{{n}}}" for n in LOG_PLACEHOLDERS)
+    try:
+        fields = [f for _, f, _, _ in string.Formatter().parse(value) if f is not None]
+    except ValueError as exc:
+        raise ConfigError(f'{where}: {exc} in "{value}" (placeholders: {known}; write {{{{ or }}}} for a brace).') from None
+    for f in fields:
+        _expect(f in LOG_PLACEHOLDERS, where, f'unknown placeholder "{{{f}}}" in "{value}" (known: {known}).')
+    try:
+        value.format(**{n: n for n in LOG_PLACEHOLDERS})
+    except (ValueError, KeyError, IndexError, AttributeError) as exc:
+        raise ConfigError(f'{where}: cannot fill "{value}": {exc} (placeholders: {known}).') from None
+    return str(value)
 
 
 def parse_ref(text: Any, where: str) -> SignalRef:
@@ -196,15 +243,19 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
     _unknown(doc, _TOP_KEYS, w)
     base = path.parent
 
-    name = str(doc.get("name", path.stem))
+    name = doc.get("name", path.stem)
+    _expect(isinstance(name, str | int) and not isinstance(name, bool) and str(name).strip() != "", f"{w}: name",
+            f"must be a non-empty string, but got {name!r}.")
+    name = str(name)
     dbc = doc.get("dbc")
     if isinstance(dbc, str):
         dbc = [dbc]
     _expect(isinstance(dbc, list) and len(dbc) > 0, f"{w}: dbc", "must list at least one DBC file.")
+    for i, d in enumerate(dbc):
+        _expect(isinstance(d, str) and d.strip() != "", f"{w}: dbc[{i}]", f"must be a DBC file path, but got {d!r}.")
     dbc_paths = [(base / str(d)).resolve() if not Path(str(d)).is_absolute() else Path(str(d)) for d in dbc]
 
-    bus = doc.get("bus", f"virtual:{name}")
-    _expect(isinstance(bus, str | Mapping), f"{w}: bus", f"must be a string or mapping, but got {bus!r}.")
+    bus = _bus_spec(doc.get("bus", "virtual:" + re.sub(r"\s+", "_", name.strip())), f"{w}: bus")
 
     clock = doc.get("clock", "virtual")
     _expect(clock in ("virtual", "wall"), f"{w}: clock", f'must be "virtual" or "wall", but got "{clock}".')
@@ -213,15 +264,17 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
     _unknown(wait, {"mode", "spin_margin_us"}, f"{w}: wait")
     mode = wait.get("mode", "sleep_spin")
     _expect(mode in WAIT_MODES, f"{w}: wait.mode", f'must be one of {", ".join(WAIT_MODES)}, but got "{mode}".')
-    spin_margin_ns = int(_number(wait, "spin_margin_us", f"{w}: wait", 300, minimum=0) * 1000)
+    spin_margin_ns = int(_number(wait, "spin_margin_us", f"{w}: wait", 300, minimum=0, maximum=1e6) * 1000)
 
-    period_ns = int(_number(doc, "period_us", f"{w}: ", 1000, minimum=1, integer=True)) * 1000
+    period_ns = int(_number(doc, "period_us", f"{w}: ", 1000, minimum=1, maximum=1e7, integer=True)) * 1000
     dur = doc.get("duration_s")
-    duration_ns = None if dur is None else round(_number(doc, "duration_s", f"{w}: ", 0, minimum=0) * 1e9)
-    factor = _number(doc, "rx_timeout_factor", f"{w}: ", 3.0, minimum=1.0)
+    duration_ns = None if dur is None else round(
+        _number(doc, "duration_s", f"{w}: ", 0, minimum=0, maximum=MAX_DURATION_S, above=True) * 1e9)
+    factor = _number(doc, "rx_timeout_factor", f"{w}: ", 3.0, minimum=1.0, maximum=1000.0)
     rxt = doc.get("rx_timeouts_ms", {}) or {}
     _expect(isinstance(rxt, Mapping), f"{w}: rx_timeouts_ms", "must map message names to milliseconds.")
-    rx_timeouts_ns = {str(k): int(_number(rxt, k, f"{w}: rx_timeouts_ms", 0, minimum=0) * 1e6) for k in rxt}
+    rx_timeouts_ns = {str(k): int(_number(rxt, k, f"{w}: rx_timeouts_ms", 0, minimum=0,
+                                          maximum=MAX_DURATION_S * 1e3) * 1e6) for k in rxt}
     oor = doc.get("out_of_range", "error")
     _expect(oor in ("error", "clamp"), f"{w}: out_of_range", f'must be "error" or "clamp", but got "{oor}".')
 
@@ -234,10 +287,12 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
         comp = log_doc.get("compression", "zstd")
         _expect(comp in ("zstd", "lz4", "none"), f"{w}: log.compression", f'must be zstd, lz4 or none, but got "{comp}".')
         log = LogConfig(
-            path=str(log_doc.get("path", "runs/{name}-{stamp}.mcap")),
+            path=_log_path(log_doc.get("path", "runs/{name}-{stamp}.mcap"), f"{w}: log.path"),
             compression=str(comp),
-            nodes_every_ns=int(_number(log_doc, "nodes_every_ms", f"{w}: log", 10, minimum=0) * 1e6),
-            stats_every_ns=int(_number(log_doc, "stats_every_ms", f"{w}: log", 1000, minimum=1) * 1e6),
+            nodes_every_ns=int(_number(log_doc, "nodes_every_ms", f"{w}: log", 10, minimum=0,
+                                       maximum=MAX_DURATION_S * 1e3) * 1e6),
+            stats_every_ns=int(_number(log_doc, "stats_every_ms", f"{w}: log", 1000, minimum=1,
+                                       maximum=MAX_DURATION_S * 1e3) * 1e6),
         )
 
     nodes_doc = doc.get("nodes")
@@ -253,8 +308,8 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
             params = (base / params).resolve()
         elif params is not None:
             _expect(isinstance(params, Mapping), f"{nw}.params", "must be a parameter file path or a mapping of overrides.")
-            params = dict(params)
-        node_period = int(_number(nd, "period_us", nw, period_ns / 1000, minimum=1, integer=True)) * 1000
+            params = Overrides({str(k): v for k, v in params.items()}, f"{nw}.params")
+        node_period = int(_number(nd, "period_us", nw, period_ns / 1000, minimum=1, maximum=1e7, integer=True)) * 1000
         _expect(node_period % period_ns == 0, f"{nw}.period_us",
                 f"must be an integer multiple of the base period {period_ns // 1000} us, but got {node_period // 1000}.")
         ports: dict[str, dict[str, SignalRef]] = {}
@@ -293,16 +348,14 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
             _expect(isinstance(sigs, Mapping), f"{rw}.rest_bus.{msg}", "must map signal names to values.")
             rest_bus[str(msg)] = {str(k): v for k, v in sigs.items()}
         rbus = rd.get("bus")
-        _expect(rbus is None or isinstance(rbus, str | Mapping), f"{rw}.bus", "must be a bus spec string or mapping.")
+        rbus = None if rbus is None else _bus_spec(rbus, f"{rw}.bus")
         observe = rd.get("observe", False)
         _expect(isinstance(observe, bool), f"{rw}.observe", f"must be true or false, but got {observe!r}.")
         gateway = rd.get("gateway")
-        _expect(gateway is None or isinstance(gateway, str | Mapping), f"{rw}.gateway",
-                "must be the bus spec (string or mapping) of the gateway's other side.")
+        gateway = None if gateway is None else _bus_spec(gateway, f"{rw}.gateway")
         _expect(gateway is None or not rnodes, f"{rw}.gateway", "a gateway role forwards frames; it runs no nodes.")
         _expect(gateway is None or not rest, f"{rw}.gateway", "a gateway role forwards frames; it has no rest bus.")
-        roles[str(rname)] = RoleConfig(str(rname), [str(n) for n in rnodes], rest_bus, rbus, observe,
-                                       gateway if gateway is None or isinstance(gateway, str) else dict(gateway))
+        roles[str(rname)] = RoleConfig(str(rname), [str(n) for n in rnodes], rest_bus, rbus, observe, gateway)
     orphans = [n for n in nodes if n not in owner]
     _expect(not orphans, f"{w}: roles", f'node "{orphans[0] if orphans else ""}" is in no role.')
 
@@ -314,8 +367,9 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
         _expect(isinstance(fd, Mapping), fw, "must be a mapping {message, action, from_s, to_s, <parameters>}.")
         action = fd.get("action")
         _expect(action in FAULT_KINDS, f"{fw}.action", f'must be one of {", ".join(FAULT_KINDS)}, but got "{action}".')
-        from_ns = round(_number(fd, "from_s", fw, 0.0, minimum=0.0) * 1e9)
-        to_ns = None if fd.get("to_s") is None else round(_number(fd, "to_s", fw, 0.0, minimum=0.0) * 1e9)
+        from_ns = round(_number(fd, "from_s", fw, 0.0, minimum=0.0, maximum=MAX_DURATION_S) * 1e9)
+        to_ns = None if fd.get("to_s") is None else round(
+            _number(fd, "to_s", fw, 0.0, minimum=0.0, maximum=MAX_DURATION_S) * 1e9)
         _expect(to_ns is None or to_ns > from_ns, f"{fw}.to_s",
                 f"expected a value greater than from_s {from_ns / 1e9:g}, but got {(to_ns or 0) / 1e9:g}.")
         params = {str(k): v for k, v in fd.items() if k not in ("action", "from_s", "to_s", "role")}
@@ -325,7 +379,7 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
 
     return RigConfig(
         path=path, text=text, name=name, description=str(doc.get("description", "")),
-        dbc_paths=dbc_paths, bus=bus if isinstance(bus, str) else dict(bus), clock=str(clock),
+        dbc_paths=dbc_paths, bus=bus, clock=str(clock),
         wait_mode=mode, spin_margin_ns=spin_margin_ns, period_ns=period_ns, duration_ns=duration_ns,
         rx_timeout_factor=factor, rx_timeouts_ns=rx_timeouts_ns, out_of_range=str(oor), log=log,
         roles=roles, nodes=nodes, faults=faults, extra={"sequence": doc.get("sequence")},

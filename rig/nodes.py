@@ -13,7 +13,9 @@ from pathlib import Path
 from typing import Any
 
 from rig.errors import ConfigError
-from rig.model import Model, Params, Port, params_from_mapping
+from rig.model import Model, Overrides, Params, Port, load_params, params_from_mapping
+
+_ENTRY_KEYS = frozenset({"unit", "points", "interpolate"})
 
 
 class Profile(Model):
@@ -26,7 +28,9 @@ class Profile(Model):
           run:     {unit: "-", points: [[0, 1]], interpolate: step}
 
     ``points`` are ``[t_s, value]`` with increasing times; before the first point the first value
-    holds, after the last the last value holds.
+    holds, after the last the last value holds. The same ``outputs`` may come from a parameter
+    file (``params: operator.yaml`` with ``outputs: {value: {...}, unit: "-", source: ...}``).
+    Errors name the config key (``configs/x.yaml: nodes.operator.params``) or the file.
     """
 
     def __init__(self, params: Params | Mapping[str, Any] | str | Path | None = None) -> None:
@@ -43,46 +47,64 @@ class Profile(Model):
 
     @staticmethod
     def _params(params: Params | Mapping[str, Any] | str | Path | None) -> Params:
+        if isinstance(params, str | Path):
+            return load_params(params)
         if isinstance(params, Mapping) and not isinstance(params, Params):
-            spec = params
-            params = params_from_mapping(
-                {"outputs": {"value": spec.get("outputs"), "unit": "-", "source": "rig config"}},
-                "Profile",
+            origin = params.origin if isinstance(params, Overrides) else "Profile params"
+            extra = sorted(str(k) for k in params if k != "outputs")
+            if extra:
+                raise ConfigError(f"{origin}: unknown Profile parameter(s) {', '.join(extra)} (allowed: outputs).")
+            return params_from_mapping(
+                {"outputs": {"value": params.get("outputs"), "unit": "-", "source": "rig config"}}, origin
             )
         if not isinstance(params, Params):
-            raise ConfigError("Profile: needs inline params with an 'outputs' mapping.")
+            raise ConfigError("Profile: needs params with an 'outputs' mapping (inline in the rig config or a parameter file).")
         return params
 
     @staticmethod
     def _parse(params: Params) -> tuple[dict[str, tuple[list[float], list[float], bool]], dict[str, Port]]:
         """The time tables (times, values, stepped) and the output ports of ``params``."""
         table = params["outputs"]
+        where = params.origin_of("outputs")
         if not isinstance(table, Mapping) or not table:
-            raise ConfigError(f"{params.origin}: Profile 'outputs' must be a non-empty mapping name -> {{points}}.")
+            raise ConfigError(f"{where}: Profile 'outputs' must be a non-empty mapping name -> {{points}}.")
         tables: dict[str, tuple[list[float], list[float], bool]] = {}
         outputs: dict[str, Port] = {}
         for name, entry in table.items():
             if not isinstance(entry, Mapping) or "points" not in entry:
-                raise ConfigError(f'{params.origin}: Profile output "{name}" needs "points: [[t_s, value], ...]".')
+                raise ConfigError(f'{where}: Profile output "{name}" needs "points: [[t_s, value], ...]".')
+            extra = sorted(str(k) for k in entry if k not in _ENTRY_KEYS)
+            if extra:
+                raise ConfigError(
+                    f'{where}: Profile output "{name}" has unknown key(s) {", ".join(extra)} '
+                    f'(allowed: {", ".join(sorted(_ENTRY_KEYS))}).'
+                )
             pts = entry["points"]
             if not isinstance(pts, list) or not pts or not all(
-                isinstance(p, list | tuple) and len(p) == 2 and all(isinstance(v, int | float) for v in p) for p in pts
+                isinstance(p, list | tuple) and len(p) == 2
+                and all(isinstance(v, int | float) and not isinstance(v, bool) for v in p)
+                for p in pts
             ):
-                raise ConfigError(f'{params.origin}: Profile output "{name}" points must be [[t_s, value], ...], but got {pts!r}.')
+                shown = repr(pts) if len(repr(pts)) <= 80 else f"{repr(pts)[:77]}..."
+                raise ConfigError(f'{where}: Profile output "{name}" points must be [[t_s, value], ...], but got {shown}.')
             ts = [float(p[0]) for p in pts]
             vs = [float(p[1]) for p in pts]
+            if not all(math.isfinite(v) for v in ts + vs):
+                bad_point = next(i for i in range(len(ts)) if not (math.isfinite(ts[i]) and math.isfinite(vs[i])))
+                raise ConfigError(f'{where}: Profile output "{name}" point {bad_point} is not finite: {pts[bad_point]}.')
             bad = next((i for i in range(1, len(ts)) if ts[i] < ts[i - 1]), None)
             if bad is not None:
                 raise ConfigError(
-                    f'{params.origin}: Profile output "{name}" times must not decrease, but point {bad} has t={ts[bad]} after t={ts[bad - 1]}.'
+                    f'{where}: Profile output "{name}" times must not decrease, but point {bad} has t={ts[bad]} after t={ts[bad - 1]}.'
                 )
-            if not all(math.isfinite(v) for v in ts + vs):
-                raise ConfigError(f'{params.origin}: Profile output "{name}" has a non-finite point.')
             mode = entry.get("interpolate", "linear")
             if mode not in ("linear", "step"):
-                raise ConfigError(f'{params.origin}: Profile output "{name}" interpolate must be linear or step, but got "{mode}".')
+                raise ConfigError(f'{where}: Profile output "{name}" interpolate must be linear or step, but got "{mode}".')
+            unit = entry.get("unit", "-")
+            if not isinstance(unit, str):
+                raise ConfigError(f'{where}: Profile output "{name}" unit must be a string, but got {unit!r}.')
             tables[str(name)] = (ts, vs, mode == "step")
-            outputs[str(name)] = Port(str(entry.get("unit", "-")), vs[0], "profile")
+            outputs[str(name)] = Port(unit, vs[0], "profile")
         return tables, outputs
 
     @staticmethod
