@@ -22,7 +22,7 @@ from cantools.database import Message as DbMessage
 from rig.clock import WAIT_MODES, WaitMode
 from rig.codec import CompiledDatabase, CompiledMessage, compile_database
 from rig.config import FaultConfig, NodeConfig, RigConfig, SignalRef
-from rig.dbc import load_dbc
+from rig.dbc import load_checked_dbc
 from rig.e2e import E2ESpec, e2e_spec
 from rig.errors import ConfigError
 from rig.faults import Fault, FaultTarget, Silent
@@ -281,7 +281,7 @@ class _Binder:
         self.messages: dict[str, CompiledMessage] = {}
         self.db_messages: dict[str, DbMessage] = {}
         for path in config.dbc_paths:
-            db = load_dbc(path)
+            db = load_checked_dbc(path)  # the rules of `rig dbc check`, before the first cycle
             compiled = compile_database(db, name=path.name)
             self.databases.append(DatabasePlan(path, db, compiled))
             for cm in compiled.messages:

@@ -328,3 +328,46 @@ def test_sigterm_ends_the_run_like_ctrl_c(tmp_path: Path) -> None:
     assert "stopped by SIGTERM" in out
     stats = read_info(log).metadata["run_stats"]
     assert json.loads(stats["stopped_by"]) == "SIGTERM"
+
+
+_GARBAGE_ON_MULTICAST = """
+import json, socket, sys
+from pathlib import Path
+import yaml
+from rig.clock import WallClock
+from rig.config import parse_config
+from rig.loop import Rig
+from rig import netns
+
+path = Path(sys.argv[1])
+doc = yaml.safe_load(path.read_text())
+doc["bus"] = f"udp_multicast:{netns.DEFAULT_GROUP}"
+cfg = parse_config(doc, path, "")
+sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+sock.setsockopt(socket.IPPROTO_IP, socket.IP_MULTICAST_TTL, 0)  # never leaves this namespace
+with Rig(cfg, clock=WallClock(), log_path=False) as rig:
+    def garbage(view):
+        if 500 <= view.cycle < 510:
+            sock.sendto(b"not msgpack at all", (netns.DEFAULT_GROUP, 43113))
+            sock.sendto(b"\\x81\\xa3foo\\x01", (netns.DEFAULT_GROUP, 43113))  # msgpack, not a frame
+    rig.add_hook(garbage)
+    result = rig.run(2_000_000_000)
+    print(json.dumps({"bad": result.stats.frames_bad, "stopped_by": result.stats.stopped_by,
+                      "cycles": result.stats.cycles, "fault": result.nodes["decu"].outputs["fault"]}))
+"""
+
+
+@pytest.mark.netns
+def test_malformed_datagrams_on_udp_multicast_do_not_stop_the_run() -> None:
+    pytest.importorskip("msgpack", reason="python-can's udp_multicast needs msgpack")
+    from rig import netns
+
+    env = {k: v for k, v in os.environ.items() if k != netns.ALLOW_ENV}
+    env["PYTHONPATH"] = str(ROOT)
+    result = netns.run_in_netns([[sys.executable, "-c", _GARBAGE_ON_MULTICAST, str(EMFS)]], timeout=60, cwd=ROOT,
+                                env=env)[0]
+    assert result.returncode == 0, result.stderr[-2000:]
+    out = json.loads(result.stdout.strip().splitlines()[-1])
+    assert out["stopped_by"] == "duration" and out["cycles"] == 2000
+    assert out["bad"] == 2 * 20  # each of the two roles' sockets got the 20 datagrams
+    assert out["fault"] == 0
