@@ -277,3 +277,18 @@ def test_ctrl_c_exits_130_with_a_complete_log(tmp_path: Path) -> None:
     info = read_info(log)
     assert json.loads(info.metadata["run_stats"]["stopped_by"]) == "SIGINT"
     assert 0.5 < json.loads(info.metadata["run_stats"]["sim_time_s"]) < 30
+
+
+BAD_DBCS = sorted((ROOT / "tests" / "bad_input" / "dbc").glob("*.dbc"))
+
+
+@pytest.mark.parametrize("dbc", BAD_DBCS, ids=[d.stem for d in BAD_DBCS])
+def test_rig_run_applies_the_dbc_rules_before_the_first_cycle(dbc: Path, tmp_path: Path,
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    doc: dict[str, Any] = {"name": "bad_dbc", "dbc": [str(dbc)], "bus": "local:bad_dbc", "duration_s": 1,
+                           "nodes": {"op": {"model": "profile", "params": {"outputs": {"x": {"points": [[0, 1]]}}}}}}
+    cfg = tmp_path / "bad_dbc.yaml"
+    cfg.write_text(yaml.safe_dump(doc))
+    assert main(["run", str(cfg), "--no-log", "-q"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rig: error: ") and err.count("\n") == 1 and dbc.name in err
