@@ -441,8 +441,11 @@ def test_corrupt_chunk_is_skipped_and_reported(sample: Path, tmp_path: Path) -> 
     got = list(iter_messages(bad, problems=problems))
     assert 0 < len(got) < sum(EXPECTED.values())
     assert len(problems) == 1 and f"chunk at byte {victim.chunk_start_offset}" in problems[0]
-    info = read_info(bad)
-    assert info.complete and info.problem is None  # counts come from the intact summary
+    info = read_info(bad)  # every chunk is checked: the damage is found, counts are what is readable
+    assert info.complete and info.problems == problems
+    assert info.problem == problems[0] and info.message_count == len(got)
+    quick = read_info(bad, verify=False)  # trusts the intact summary
+    assert quick.problem is None and quick.message_count == sum(EXPECTED.values())
     with pytest.raises(LogError, match=r"corrupt\.mcap: chunk at byte"):
         list(iter_messages(bad))
 

@@ -1,7 +1,10 @@
 """``rig log info FILE`` and ``rig log export FILE``: read a run's MCAP log.
 
-Exit codes: 0 = done, 1 = done but the log is damaged (each problem one line on stderr,
-prefixed ``rig log info: warning:`` / ``rig log export: warning:``), 2 = error (one line).
+Exit codes: 0 = done, 1 = done but the log is damaged or was not closed (each problem
+one line on stderr, prefixed ``rig log info: warning:`` / ``rig log export: warning:``; at
+most ``rig.log.reader.MAX_PROBLEMS`` of them, then one line counting the rest), 2 = error
+(one line: not an MCAP file, unreadable, bad option). ``rig log info`` reads every chunk
+and checks its CRC: a damaged record in a closed log exits 1 too.
 """
 
 from __future__ import annotations
@@ -41,7 +44,7 @@ def _export(args: argparse.Namespace) -> int:
 
 def run_info(path: str) -> int:
     """``rig log info FILE``: the log's summary on stdout; 0 fine, 1 damaged but read, 2 error."""
-    from rig.log.reader import format_info, read_info
+    from rig.log.reader import cap_problems, format_info, read_info
 
     try:
         info = read_info(path)
@@ -49,10 +52,9 @@ def run_info(path: str) -> int:
         print(f"rig log info: {exc}", file=sys.stderr)
         return 2
     print(format_info(info))
-    if info.problem:
-        print(f"rig log info: warning: {info.problem}", file=sys.stderr)
-        return 1
-    return 0
+    for problem in cap_problems(info.problems):
+        print(f"rig log info: warning: {problem}", file=sys.stderr)
+    return 1 if info.problems else 0
 
 
 def run_export(path: str, fmt: str, out: str | None, messages: list[str] | None) -> int:
@@ -63,6 +65,7 @@ def run_export(path: str, fmt: str, out: str | None, messages: list[str] | None)
     CSVs. 0 = done, 1 = written but the log was damaged, 2 = error.
     """
     from rig.log.export import default_output, export_log
+    from rig.log.reader import cap_problems
 
     problems: list[str] = []
     try:
@@ -78,6 +81,6 @@ def run_export(path: str, fmt: str, out: str | None, messages: list[str] | None)
         what = "frames"
     where = "stdout" if target == "-" else target
     print(f"wrote {n} {what} ({fmt}) to {where}", file=sys.stderr if target == "-" else sys.stdout)
-    for problem in problems:
+    for problem in cap_problems(problems):
         print(f"rig log export: warning: {problem}", file=sys.stderr)
     return 1 if problems else 0

@@ -17,7 +17,14 @@ the ``json`` message encoding is decoded.
 Problems while iterating messages (a chunk with a bad CRC, an unreadable tail, ...)
 either raise one :class:`~rig.errors.LogError` after everything readable was yielded
 (``problems=None``, the default) or are appended as one-line strings to the list passed
-as ``problems``.
+as ``problems``. One read reports at most :data:`MAX_PROBLEMS` distinct problems; the
+rest are counted in a last ``"<file>: ... and N more problem(s)"`` line
+(:func:`cap_problems` caps a list gathered from several reads the same way).
+
+A log is *complete* when its footer is intact (it was closed): with a summary it is read
+through the indexes, without chunk indexes (an unchunked MCAP) or without a summary by
+scanning. :func:`read_info` also checks every chunk's CRC and every attachment's CRC,
+so a damaged record in a complete log is reported, not only a missing end.
 
 Public functions: :func:`read_info` / :func:`format_info` (what ``rig log info`` shows),
 :func:`iter_messages` (decoded JSON of any channel), :func:`iter_logged_frames` and
@@ -33,6 +40,7 @@ import bisect
 import contextlib
 import json
 import os
+import re
 import struct
 import sys
 import zlib
@@ -95,7 +103,12 @@ if TYPE_CHECKING:
     import can
 
 _LOOSE_GROUP: Final = 4096
+#: distinct problems one read reports; the rest are counted in one last line
+MAX_PROBLEMS: Final = 10
+#: largest uncompressed chunk the reader accepts (the rig writes at most 64 MiB + one message)
+MAX_CHUNK_UNCOMPRESSED: Final = 1 << 30
 _BIG_ENDIAN: Final = sys.byteorder == "big"
+_MORE: Final = re.compile(r"\.\.\. and (\d+) more problem\(s\)$")
 
 PathLike = str | Path
 #: where problems of a damaged log go: None = raise one LogError at the end, a list = append
@@ -119,7 +132,9 @@ class ChannelInfo:
 class LogInfo:
     """What ``rig log info`` shows. ``complete`` is True when the summary was read.
 
-    ``problem`` is a one-line description of damage (not closed, cut, bad CRC...) or None.
+    ``problems`` holds one line per problem found (not closed, cut, bad CRC...; at most
+    :data:`MAX_PROBLEMS`, then a line counting the rest); ``problem`` is the first of
+    them with the number of others, or None for an intact log.
     """
 
     path: str
@@ -136,6 +151,7 @@ class LogInfo:
     size: int = 0
     chunk_count: int = 0
     compression: list[str] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -227,6 +243,7 @@ class _Catalog:
     metadata_refs: list[MetadataIndex] = field(default_factory=list)
     metadata: list[Metadata] | None = None  # filled by a scan
     stats: Statistics | None = None
+    header_problem: str | None = None  # the Header record is damaged (the rest may be fine)
 
 
 def _read_at(f: IO[bytes], offset: int, n: int) -> bytes:
@@ -263,8 +280,12 @@ def _catalog(path: PathLike, f: IO[bytes], size: int) -> _Catalog:
 
 def _build_catalog(path: PathLike, f: IO[bytes], size: int) -> _Catalog:
     cat = _Catalog(path=str(path), size=size)
-    with contextlib.suppress(Short, struct.error, OSError):
+    try:
         _read_header(cat, f)
+    except (Short, struct.error):
+        cat.header_problem = (
+            f"{cat.path}: malformed Header record at byte {len(MAGIC)}; profile and library unknown"
+        )
     reason = _load_summary(cat, f)
     if reason is None:
         cat.complete = True
@@ -277,6 +298,9 @@ def _build_catalog(path: PathLike, f: IO[bytes], size: int) -> _Catalog:
     cat.metadata_refs.clear()
     cat.stats = None
     _scan(cat, f, reason)
+    # a closed log without chunk indexes (unchunked) or without a summary: complete
+    # when the scan reached its DataEnd/Footer without damage
+    cat.complete = cat.problem is None
     return cat
 
 
@@ -380,10 +404,16 @@ def _scan(cat: _Catalog, f: IO[bytes], reason: str) -> None:
         opcode, length = PREFIX.unpack(head)
         end = pos + PREFIX_SIZE + length
         if end > size:
-            damage = (
-                f"file ends inside a {op_name(opcode)} record at byte {pos} "
-                f"({size - pos} of {PREFIX_SIZE + length} bytes)"
-            )
+            if PREFIX_SIZE + length > size:
+                damage = (
+                    f"{op_name(opcode)} record at byte {pos} declares {PREFIX_SIZE + length} "
+                    f"bytes, more than the whole file ({size} bytes)"
+                )
+            else:
+                damage = (
+                    f"file ends inside the {op_name(opcode)} record at byte {pos} "
+                    f"({size - pos} of {PREFIX_SIZE + length} bytes)"
+                )
             break
         try:
             if opcode == OP_CHUNK:
@@ -434,8 +464,8 @@ def _scan(cat: _Catalog, f: IO[bytes], reason: str) -> None:
         cat.problem = f"{cat.path}: {damage}; not closed (writer killed?) or cut: {done}"
     elif not ended:
         cat.problem = (
-            f"{cat.path}: no footer: the writer did not close the log (killed?); {done}, "
-            "messages of its last unwritten chunk are lost"
+            f"{cat.path}: no footer: the writer did not close the log (killed, or a write "
+            f"failed?); {done}, messages of its last unwritten chunk are lost"
         )
     elif reason.startswith(("no summary section", "summary has no chunk index")):
         cat.problem = None
@@ -470,8 +500,13 @@ def _chunk_records(cat: _Catalog, f: IO[bytes], ref: _ChunkRef) -> bytes:
         raise LogError(f"{where}: file ends inside it")
     try:
         opcode, length = PREFIX.unpack_from(raw)
-        if opcode != OP_CHUNK or PREFIX_SIZE + length != ref.length:
+        if opcode != OP_CHUNK:
             raise LogError(f"{where}: expected a Chunk record, found {op_name(opcode)}")
+        if PREFIX_SIZE + length != ref.length:
+            raise LogError(
+                f"{where}: record declares {PREFIX_SIZE + length} bytes, its chunk index "
+                f"{ref.length}"
+            )
         cur = Cursor(raw, PREFIX_SIZE)
         head = read_chunk_head(cur)
         usize, crc = head.uncompressed_size, head.uncompressed_crc
@@ -479,6 +514,11 @@ def _chunk_records(cat: _Catalog, f: IO[bytes], ref: _ChunkRef) -> bytes:
         data = cur.take(head.records_length)
     except (Short, struct.error):
         raise LogError(f"{where}: malformed chunk header") from None
+    if usize > MAX_CHUNK_UNCOMPRESSED or (ref.compression == "" and usize != len(data)):
+        raise LogError(
+            f"{where}: uncompressed size {usize} bytes is impossible "
+            f"({len(data)} stored, limit {MAX_CHUNK_UNCOMPRESSED})"
+        )
     try:
         records = _decompress(ref, data, usize, cat.path)
     except LogError:
@@ -538,13 +578,64 @@ def _chunk_messages(
     return out
 
 
-def _report(problems: list[str], text: str) -> None:
-    if text not in problems:
-        problems.append(text)
+class _Found:
+    """The one-line problems of one read: the first MAX_PROBLEMS distinct ones, the rest counted."""
+
+    __slots__ = ("lines", "more", "path")
+
+    def __init__(self, path: PathLike) -> None:
+        self.path = str(path)
+        self.lines: list[str] = []
+        self.more = 0
+
+    def __bool__(self) -> bool:
+        return bool(self.lines)
+
+    def add(self, text: str) -> None:
+        if text in self.lines:
+            return
+        if len(self.lines) < MAX_PROBLEMS:
+            self.lines.append(text)
+        else:
+            self.more += 1
+
+    def merge(self, other: _Found) -> None:
+        for text in other.lines:
+            self.add(text)
+        self.more += other.more
+
+    @property
+    def count(self) -> int:
+        return len(self.lines) + self.more
+
+    def report(self) -> list[str]:
+        """The kept lines, then one line counting the others."""
+        if not self.more:
+            return list(self.lines)
+        return [*self.lines, f"{self.path}: ... and {self.more} more problem(s)"]
+
+
+def _report(problems: _Found, text: str) -> None:
+    problems.add(text)
+
+
+def cap_problems(problems: Iterable[str], limit: int = MAX_PROBLEMS) -> list[str]:
+    """``problems`` without repeats, at most ``limit`` of them, then one line counting the rest.
+
+    For problems gathered from several reads (each already capped at MAX_PROBLEMS).
+    """
+    unique = list(dict.fromkeys(problems))
+    if len(unique) <= limit:
+        return unique
+    more = 0
+    for line in unique[limit:]:
+        counted = _MORE.search(line)
+        more += int(counted.group(1)) if counted else 1
+    return [*unique[:limit], f"... and {more} more problem(s)"]
 
 
 def _iter_raw(
-    cat: _Catalog, f: IO[bytes], topics: set[str] | None, problems: list[str]
+    cat: _Catalog, f: IO[bytes], topics: set[str] | None, problems: _Found
 ) -> Iterator[tuple[int, int, bytes]]:
     """(log_time, channel id, payload) of every readable message, in log-time order.
 
@@ -583,14 +674,19 @@ def _iter_raw(
 
 
 # ---------------------------------------------------------------------- public API
-def _finish(problems: list[str], sink: Problems, what: str) -> None:
+def _finish(problems: _Found, sink: Problems, what: str) -> None:
     if not problems:
         return
     if sink is not None:
-        sink.extend(p for p in problems if p not in sink)
+        sink.extend(p for p in problems.report() if p not in sink)
         return
-    more = f" (+{len(problems) - 1} more problem(s))" if len(problems) > 1 else ""
-    raise LogError(f"{problems[0]}{more}; {what}")
+    raise LogError(f"{_first(problems)}; {what}")
+
+
+def _first(problems: _Found) -> str:
+    """The first problem with the number of the others, one line."""
+    others = problems.count - 1
+    return problems.lines[0] + (f" (+{others} more problem(s))" if others else "")
 
 
 def iter_messages(
@@ -605,19 +701,19 @@ def iter_messages(
     """
     _open(path)[0].close()
     wanted = None if topics is None else {topics} if isinstance(topics, str) else set(topics)
-    return _iter_messages(path, wanted, problems)
+    return _iter_messages(path, wanted, problems, _Found(path))
 
 
 def _iter_messages(
-    path: PathLike, wanted: set[str] | None, problems: Problems
+    path: PathLike, wanted: set[str] | None, problems: Problems, found: _Found, *, own: bool = True
 ) -> Generator[tuple[str, int, dict[str, Any]], None, None]:
+    """Messages of ``wanted`` topics; problems go to ``found``, then (``own``) to ``problems``."""
     f, size = _open(path)
-    found: list[str] = []
     count = 0
     try:
         cat = _catalog(path, f, size)
         if cat.problem is not None:
-            found.append(cat.problem)
+            found.add(cat.problem)
         frame_channels: dict[int, bool] = {}
         loads = json.loads
         a2b = binascii.a2b_base64
@@ -657,7 +753,8 @@ def _iter_messages(
             yield ch.topic, log_time, obj
     finally:
         f.close()
-    _finish(found, problems, f"read {count} message(s)")
+    if own:
+        _finish(found, problems, f"read {count} message(s)")
 
 
 def iter_logged_frames(
@@ -679,9 +776,11 @@ def iter_logged_frames(
 def _iter_logged_frames(
     path: PathLike, names: set[str] | None, problems: Problems
 ) -> Generator[LoggedFrame, None, None]:
-    found: list[str] = []
+    found = _Found(path)
     count = 0
-    with contextlib.closing(_iter_messages(path, {TOPIC_RX, TOPIC_TX}, found)) as frames:
+    with contextlib.closing(
+        _iter_messages(path, {TOPIC_RX, TOPIC_TX}, None, found, own=False)
+    ) as frames:
         for topic, log_time, obj in frames:
             frame = _logged_frame(path, topic, log_time, obj, names, found)
             if frame is not None:
@@ -696,7 +795,7 @@ def _logged_frame(
     log_time: int,
     obj: dict[str, Any],
     names: set[str] | None,
-    found: list[str],
+    found: _Found,
 ) -> LoggedFrame | None:
     """``obj`` as a LoggedFrame; None when filtered out or malformed (then reported)."""
     message = obj.get("message")
@@ -786,32 +885,38 @@ def read_channels(path: PathLike) -> list[ChannelSchema]:
 def read_attachments(path: PathLike, *, problems: Problems = None) -> dict[str, bytes]:
     """Attachments by name (a later one of the same name wins); CRCs are checked."""
     f, size = _open(path)
-    found: list[str] = []
-    out: dict[str, bytes] = {}
+    found = _Found(path)
     try:
-        cat = _catalog(path, f, size)
-        for ref in cat.attachments:
-            raw = _read_at(f, ref.offset, ref.length)
-            where = f"{cat.path}: attachment {ref.name!r} at byte {ref.offset}"
-            try:
-                opcode, length = PREFIX.unpack_from(raw)
-                if opcode != OP_ATTACHMENT or PREFIX_SIZE + length != len(raw):
-                    raise Short
-                attachment = read_attachment(Cursor(raw, PREFIX_SIZE))
-            except (Short, struct.error):
-                _report(found, f"{where}: malformed or cut; skipped")
-                continue
-            if not attachment.crc_ok:
-                _report(found, f"{where}: CRC mismatch; skipped")
-                continue
-            out[attachment.name] = attachment.data
+        out = _attachments(_catalog(path, f, size), f, found)
+    except OSError as exc:
+        raise LogError(f"{path}: cannot read log: {exc.strerror or exc}") from None
     finally:
         f.close()
     _finish(found, problems, f"read {len(out)} attachment(s)")
     return out
 
 
-def _metadata(cat: _Catalog, f: IO[bytes], found: list[str]) -> dict[str, dict[str, str]]:
+def _attachments(cat: _Catalog, f: IO[bytes], found: _Found) -> dict[str, bytes]:
+    out: dict[str, bytes] = {}
+    for ref in cat.attachments:
+        raw = _read_at(f, ref.offset, ref.length)
+        where = f"{cat.path}: attachment {ref.name!r} at byte {ref.offset}"
+        try:
+            opcode, length = PREFIX.unpack_from(raw)
+            if opcode != OP_ATTACHMENT or PREFIX_SIZE + length != len(raw):
+                raise Short
+            attachment = read_attachment(Cursor(raw, PREFIX_SIZE))
+        except (Short, struct.error):
+            _report(found, f"{where}: malformed or cut; skipped")
+            continue
+        if not attachment.crc_ok:
+            _report(found, f"{where}: CRC mismatch; skipped")
+            continue
+        out[attachment.name] = attachment.data
+    return out
+
+
+def _metadata(cat: _Catalog, f: IO[bytes], found: _Found) -> dict[str, dict[str, str]]:
     out: dict[str, dict[str, str]] = {}
     if cat.metadata is not None:
         for record in cat.metadata:
@@ -835,7 +940,7 @@ def _metadata(cat: _Catalog, f: IO[bytes], found: list[str]) -> dict[str, dict[s
 def read_metadata(path: PathLike, *, problems: Problems = None) -> dict[str, dict[str, str]]:
     """Metadata records by name (records of the same name are merged)."""
     f, size = _open(path)
-    found: list[str] = []
+    found = _Found(path)
     try:
         out = _metadata(_catalog(path, f, size), f, found)
     finally:
@@ -891,19 +996,45 @@ def _times_from_indexes(cat: _Catalog, f: IO[bytes]) -> dict[int, tuple[int, int
     return out
 
 
-def read_info(path: PathLike) -> LogInfo:
+def _verify_chunks(cat: _Catalog, f: IO[bytes], found: _Found) -> bool:
+    """Check every chunk (read, decompress, CRC); False when one is damaged (reported)."""
+    intact = True
+    for ref in cat.chunks:
+        if ref.loose is not None:
+            continue
+        try:
+            _chunk_records(cat, f, ref)
+        except LogError as exc:
+            _report(found, str(exc) + "; skipped it")
+            intact = False
+    return intact
+
+
+def read_info(path: PathLike, *, verify: bool = True) -> LogInfo:
     """Channels, counts, time range, attachments and metadata of a log.
 
-    A damaged log does not raise: ``complete`` is False and ``problem`` says what is
-    wrong; counts then cover what could be recovered.
+    A damaged log does not raise: ``problems``/``problem`` say what is wrong (``complete``
+    is False when its end is missing) and the counts cover what could be read. With
+    ``verify`` (the default) every chunk is read and its CRC checked, and attachments'
+    CRCs too, so that damage inside a closed log is found; ``verify=False`` trusts the
+    summary of a closed log (fast: only message indexes are read).
     """
     f, size = _open(path)
-    found: list[str] = []
+    found = _Found(path)
     try:
         cat = _catalog(path, f, size)
+        if cat.problem is not None:
+            found.add(cat.problem)
+        if cat.header_problem is not None and cat.complete:
+            found.add(cat.header_problem)  # (a scan reports it as where it stopped)
         counts: dict[int, int] = {}
         ranges: dict[int, tuple[int, int]] | None = None
-        if cat.complete and cat.stats is not None and all(c.index_offsets for c in cat.chunks):
+        if (
+            cat.complete
+            and cat.stats is not None
+            and all(c.index_offsets for c in cat.chunks)
+            and (not verify or _verify_chunks(cat, f, found))
+        ):
             counts = dict(cat.stats.channel_message_counts)
             ranges = _times_from_indexes(cat, f)
         if ranges is None:  # count by reading every chunk
@@ -913,7 +1044,7 @@ def read_info(path: PathLike) -> LogInfo:
                 try:
                     msgs = _chunk_messages(cat, f, ref, None)
                 except LogError as exc:
-                    _report(found, str(exc) + "; not counted")
+                    _report(found, str(exc) + "; skipped it")
                     continue
                 for log_time, cid, _payload in msgs:
                     counts[cid] = counts.get(cid, 0) + 1
@@ -923,6 +1054,8 @@ def read_info(path: PathLike) -> LogInfo:
                     elif log_time < r[0] or log_time > r[1]:
                         ranges[cid] = (min(r[0], log_time), max(r[1], log_time))
         metadata = _metadata(cat, f, found)
+        if verify:
+            _attachments(cat, f, found)
     except OSError as exc:
         raise LogError(f"{path}: cannot read log: {exc.strerror or exc}") from None
     finally:
@@ -944,10 +1077,6 @@ def read_info(path: PathLike) -> LogInfo:
         )
     firsts = [c.first_ns for c in channels if c.first_ns is not None]
     lasts = [c.last_ns for c in channels if c.last_ns is not None]
-    problem = cat.problem
-    if found:
-        extra = "; ".join(found)
-        problem = extra if problem is None else f"{problem}; {extra}"
     return LogInfo(
         path=str(path),
         channels=channels,
@@ -957,12 +1086,13 @@ def read_info(path: PathLike) -> LogInfo:
         attachments=[(a.name, a.media_type, a.data_size) for a in cat.attachments],
         metadata=metadata,
         complete=cat.complete,
-        problem=problem,
+        problem=_first(found) if found else None,
         profile=cat.profile,
         library=cat.library,
         size=size,
         chunk_count=sum(1 for c in cat.chunks if c.loose is None),
         compression=sorted({c.compression or "none" for c in cat.chunks if c.loose is None}),
+        problems=found.report(),
     )
 
 
@@ -981,12 +1111,14 @@ def _fmt_size(n: int) -> str:
 def format_info(info: LogInfo) -> str:
     """Human text for ``rig log info FILE``."""
     lines: list[str] = []
-    state = "complete" if info.complete else "INCOMPLETE (no summary)"
+    state = "complete" if info.complete else "INCOMPLETE (not closed or cut)"
+    if info.complete and info.problems:
+        state = "complete, DAMAGED"
     lines.append(f"file:      {info.path}  ({_fmt_size(info.size)}, {state})")
     if info.profile or info.library:
         lines.append(f"profile:   {info.profile or '-'}   library: {info.library or '-'}")
-    if info.problem:
-        lines.append(f"problem:   {info.problem}")
+    for problem in info.problems:
+        lines.append(f"problem:   {problem}")
     lines.append(
         f"chunks:    {info.chunk_count}  compression: {', '.join(info.compression) or '-'}"
     )
@@ -1024,11 +1156,13 @@ def format_info(info: LogInfo) -> str:
 
 
 __all__ = [
+    "MAX_PROBLEMS",
     "ChannelInfo",
     "ChannelSchema",
     "LogInfo",
     "LoggedFrame",
     "Problems",
+    "cap_problems",
     "format_info",
     "iter_frames",
     "iter_logged_frames",
