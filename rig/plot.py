@@ -632,7 +632,7 @@ def build_plot(
         raise ConfigError("give a plot layout or --signal/--node series, not both")
     if t_from is not None and t_to is not None and t_to <= t_from:
         raise ConfigError(f"time window {t_from:g} .. {t_to:g} s is empty")
-    info = read_info(log_path)
+    info = read_info(log_path, verify=False)  # iter_messages below reports any damage
     problems: list[str] = []
     metadata = read_metadata(log_path, problems=problems)
     run = metadata.get("run", {})

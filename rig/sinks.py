@@ -141,7 +141,14 @@ class McapSink(Sink):
     def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
         self.writer.event(log_ns, kind, text, **fields)
 
+    @property
+    def failed(self) -> bool:
+        """The file stopped at a write failure (a full disk): what was written stays readable."""
+        return self.writer.error is not None
+
     def end(self, log_ns: int, summary: Mapping[str, Any]) -> None:
+        if self.failed:  # the run's error already says why; nothing more can go into this file
+            return
         self.writer.stats(log_ns, {"final": True, **summary})
         self.writer.add_metadata("run_stats", {k: json.dumps(v) for k, v in summary.items()})
 

@@ -371,3 +371,33 @@ def test_malformed_datagrams_on_udp_multicast_do_not_stop_the_run() -> None:
     assert out["stopped_by"] == "duration" and out["cycles"] == 2000
     assert out["bad"] == 2 * 20  # each of the two roles' sockets got the 20 datagrams
     assert out["fault"] == 0
+
+
+def test_a_full_disk_mid_run_stops_the_run_and_says_why(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The log's file stops at its last complete record when the disk fills; the run stops at once
+    (stopped_by "log error", exit 1 from the CLI), the other sinks get the reason and the end."""
+    from rig.errors import RunError
+    from rig.sinks import MemorySink
+
+    log = tmp_path / "full.mcap"
+    sink = MemorySink()
+    real_write = os.write
+    budget = {"left": 300_000}
+
+    def filling(fd: int, data: Any) -> int:
+        if fd > 2 and len(data) > 0 and budget["left"] <= 0:
+            raise OSError(28, "No space left on device")
+        budget["left"] -= len(data)
+        return real_write(fd, data)
+
+    with Rig(emfs("disk_full"), clock=VirtualClock(), log_path=log, sinks=[sink]) as rig:
+        monkeypatch.setattr(os, "write", filling)
+        with pytest.raises(RunError, match=r"logging failed at t=.*No space left on device"):
+            rig.run()
+        assert rig.stats.stopped_by == "log error" and rig.stats.cycles < 30_000
+    monkeypatch.setattr(os, "write", real_write)
+    assert sink.summary is not None and sink.summary["stopped_by"] == "log error"
+    assert "No space left on device" in sink.summary["error"]
+    assert [e.kind for e in sink.events][-1] == "error"
+    frames = list(iter_messages(log, ["/can/tx"], problems=[]))  # readable up to the last complete record
+    assert len(frames) > 1000
