@@ -1071,7 +1071,11 @@ class Rig:
             msg = self.messages[d.message]
             if d.role.gateway is not None:
                 d.frame.timestamp = t_rel / 1e9
-                d.bus.send(d.frame)
+                try:
+                    d.bus.send(d.frame)
+                except BusError as exc:
+                    self._send_failed(d.role, d.message, exc, log_ns, stats)
+                    continue
                 stats.frames_forwarded += 1
                 continue
             self._send(d.role, d.bus, msg, bytes(d.frame.data), t_rel, log_ns, stats, d.decoded)
@@ -1081,7 +1085,20 @@ class Rig:
         a, b = role.bus, role.gateway
         assert b is not None
         for src, dst in ((a, b), (b, a)):
-            for frame in src.drain():
+            try:
+                frames = src.drain(self.rx_frames_per_cycle)
+            except BusError as exc:
+                stats.frames_bad += 1
+                self._limited(log_ns, "bus_error", role.name, str(exc), stats.frames_bad, role=role.name)
+                continue
+            for frame in frames:
+                problem = _frame_problem(frame)
+                if problem is not None:  # not forwarded: counted and logged as what it is
+                    stats.frames_in += 1
+                    stats.frames_bad += 1
+                    self._limited(log_ns, "bad_frame", role.name, f"{role.name}: {problem}", stats.frames_bad,
+                                  id=frame.arbitration_id, data=bytes(frame.data[:64]).hex())
+                    continue
                 key = (frame.arbitration_id, frame.is_extended_id)
                 if key not in self._local_tx_ids and self._s_frame:
                     known = self._known.get(key)
@@ -1091,7 +1108,11 @@ class Rig:
                 handles = role.gw_faults.get(key)
                 active = self._active(handles, t_rel, log_ns) if handles else None
                 if not active or frame.is_error_frame:
-                    dst.send(frame)
+                    try:
+                        dst.send(frame)
+                    except BusError as exc:
+                        self._send_failed(role, str(key), exc, log_ns, stats)
+                        continue
                     stats.frames_forwarded += 1
                     continue
                 self._forward_faulty(role, dst, frame, active, t_rel, stats)
@@ -1136,7 +1157,11 @@ class Rig:
                 heapq.heappush(self._delayed, _Delayed(t_rel + delay, self._delayed_seq, role, dst, out,
                                                        str(msg.name), None))
                 continue
-            dst.send(out)
+            try:
+                dst.send(out)
+            except BusError as exc:
+                self._send_failed(role, str(msg.name), exc, self._log_ns, stats)
+                continue
             stats.frames_forwarded += 1
 
     def _e2e_spec(self, msg: CompiledMessage) -> E2ESpec | None:
