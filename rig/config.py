@@ -306,6 +306,7 @@ def parse_config(doc: Any, path: Path, text: str = "") -> RigConfig:
         params = nd.get("params")
         if isinstance(params, str):
             params = (base / params).resolve()
+            _expect(params.is_file(), f"{nw}.params", f"no parameter file {params}.")
         elif params is not None:
             _expect(isinstance(params, Mapping), f"{nw}.params", "must be a parameter file path or a mapping of overrides.")
             params = Overrides({str(k): v for k, v in params.items()}, f"{nw}.params")

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 import os
+import re
 import stat
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
@@ -212,7 +213,8 @@ class Params(Mapping[str, Any]):
 class _RigLoader(yaml.SafeLoader):
     """PyYAML's safe loader, stricter: a duplicate key, a recursive alias or aliases that expand
     the document by more than :data:`MAX_ALIAS_NODES` nodes are errors (with their line), found
-    on the composed node graph before any Python object is built."""
+    on the composed node graph before any Python object is built. ``1e3`` is a number, as in
+    YAML 1.2 (YAML 1.1 wants a dot, ``1.0e3``, and PyYAML reads ``1e3`` as a string)."""
 
     _depth = 0
 
@@ -296,6 +298,11 @@ class _RigLoader(yaml.SafeLoader):
                     key_node.start_mark,
                 )
             first[key] = key_node
+
+
+_RigLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"), list("-+0123456789")
+)
 
 
 def read_yaml(path: str | Path, what: str, *, max_bytes: int = MAX_YAML_BYTES) -> tuple[Any, str]:
