@@ -3,8 +3,9 @@
 Exit codes: 0 = done, 1 = done but the log is damaged or was not closed (each problem
 one line on stderr, prefixed ``rig log info: warning:`` / ``rig log export: warning:``; at
 most ``rig.log.reader.MAX_PROBLEMS`` of them, then one line counting the rest), 2 = error
-(one line: not an MCAP file, unreadable, bad option). ``rig log info`` reads every chunk
-and checks its CRC: a damaged record in a closed log exits 1 too.
+(one line ``rig: error: ...`` as for every command: not an MCAP file, unreadable, bad
+option). ``rig log info`` reads every chunk and checks its CRC: a damaged record in a
+closed log exits 1 too.
 """
 
 from __future__ import annotations
@@ -13,8 +14,6 @@ import argparse
 import sys
 from pathlib import Path
 from typing import TextIO
-
-from rig.errors import LogError
 
 
 def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -46,11 +45,7 @@ def run_info(path: str) -> int:
     """``rig log info FILE``: the log's summary on stdout; 0 fine, 1 damaged but read, 2 error."""
     from rig.log.reader import cap_problems, format_info, read_info
 
-    try:
-        info = read_info(path)
-    except LogError as exc:
-        print(f"rig log info: {exc}", file=sys.stderr)
-        return 2
+    info = read_info(path)  # a LogError goes to rig.cli.main: "rig: error: ...", exit 2
     print(format_info(info))
     for problem in cap_problems(info.problems):
         print(f"rig log info: warning: {problem}", file=sys.stderr)
@@ -68,13 +63,9 @@ def run_export(path: str, fmt: str, out: str | None, messages: list[str] | None)
     from rig.log.reader import cap_problems
 
     problems: list[str] = []
-    try:
-        target = out if out is not None else str(default_output(path, fmt))
-        dest: str | TextIO = sys.stdout if target == "-" else target
-        n = export_log(path, dest, fmt, messages=messages, problems=problems)
-    except LogError as exc:
-        print(f"rig log export: {exc}", file=sys.stderr)
-        return 2
+    target = out if out is not None else str(default_output(path, fmt))
+    dest: str | TextIO = sys.stdout if target == "-" else target
+    n = export_log(path, dest, fmt, messages=messages, problems=problems)  # LogError: "rig: error:", exit 2
     if fmt == "csv":
         what = "message rows" if target != "-" and Path(target).is_dir() else "signal rows"
     else:
