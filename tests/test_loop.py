@@ -251,3 +251,36 @@ def test_close_twice_is_safe(tmp_path: Path) -> None:
     rig.close()
     with pytest.raises(RunError):
         rig.run(1000)
+
+
+def test_override_errors_and_sources_name_the_config_key(tmp_path: Path) -> None:
+    where = f"{EMFS}: nodes.fms.params"
+    doc = emfs_doc()
+    doc["nodes"]["fms"]["params"] = {"backup_flow_pph": 120}
+    with Rig(config_from(doc, tmp_path, "override_ok"), clock=VirtualClock(), log_path=False) as rig:
+        meta = rig.nodes["fms"].params.meta("backup_flow_pph")
+        assert meta.value == 120 and meta.source == f"override in {where}"
+    for value, needle in ((-5, 'expected parameter "backup_flow_pph" greater than or equal to 0'),
+                          ("120", 'parameter "backup_flow_pph" must be a finite number like')):
+        doc["nodes"]["fms"]["params"] = {"backup_flow_pph": value}
+        with pytest.raises(ConfigError) as err:
+            Rig(config_from(doc, tmp_path, "override_bad"), clock=VirtualClock(), log_path=False).close()
+        assert str(err.value).startswith(f"{where}.backup_flow_pph: ") and needle in str(err.value)
+    doc["nodes"]["fms"]["params"] = {"bakup_flow_pph": 120}
+    with pytest.raises(ConfigError) as err:
+        Rig(config_from(doc, tmp_path, "override_typo"), clock=VirtualClock(), log_path=False).close()
+    assert str(err.value).startswith(f'{where}: unknown parameter "bakup_flow_pph" (parameters of ')
+
+
+def test_composite_model_overrides_name_the_config_key(tmp_path: Path) -> None:
+    doc: dict[str, Any] = yaml.safe_load((ROOT / "configs" / "emfs_full.yaml").read_text())
+    doc["bus"] = "local:composite_override"
+    doc["nodes"]["emfs"]["params"] = {"fuel.backup_flow_pph": -1}
+    cfg = parse_config(doc, ROOT / "configs" / "emfs_full.yaml")
+    with pytest.raises(ConfigError) as err:
+        Rig(cfg, clock=VirtualClock(), log_path=False).close()
+    assert str(err.value).startswith(f"{cfg.path}: nodes.emfs.params.fuel.backup_flow_pph: ")
+    doc["nodes"]["emfs"]["params"] = {"fule.backup_flow_pph": 1}
+    with pytest.raises(ConfigError) as err:
+        Rig(parse_config(doc, ROOT / "configs" / "emfs_full.yaml"), clock=VirtualClock(), log_path=False).close()
+    assert str(err.value).startswith(f'{cfg.path}: nodes.emfs.params: parameter "fule.backup_flow_pph" names no component')
