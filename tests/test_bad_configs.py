@@ -159,3 +159,13 @@ def test_dev_zero_in_a_real_process(tmp_path: Path) -> None:
     proc = rig_subprocess(["run", "/dev/zero", "--no-log", "-q"], tmp_path)
     assert proc.returncode == 2
     check_error_line(proc.stderr, Case(Path("/dev/zero"), "at most 16777216 bytes", (), "/dev/zero"))
+
+
+@pytest.mark.parametrize("argv", [["log", "info"], ["log", "export"], ["plot"]], ids=" ".join)
+def test_every_command_errors_with_rig_error(argv: list[str], tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    bad = tmp_path / "notes.mcap"
+    bad.write_text("hello\n")  # the log tools used to print "rig log info: ..." for this
+    assert main([*argv, str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rig: error: ") and err.count("\n") == 1 and str(bad) in err, err
