@@ -344,7 +344,12 @@ class _Binder:
         cls = resolve_model(nc.model, f"{where}.model")
         if not issubclass(cls, Model):
             raise ConfigError(f"{where}.model: {nc.model} is not a rig.model.Model.")
-        inputs, outputs = cls.declared_ports(nc.params)
+        try:
+            inputs, outputs = cls.declared_ports(nc.params)
+        except ConfigError as exc:
+            if str(exc).startswith(str(self.cfg.path)):
+                raise
+            raise ConfigError(f"{where}: {exc}") from exc
         for kind, ports, declared in (("inputs", nc.inputs, inputs), ("outputs", nc.outputs, outputs)):
             for port in ports:
                 if port not in declared:

@@ -528,6 +528,7 @@ class RigBus:
         self._soft: FrameFilter | None = None
         self._closed = False
         self._is_fd = bus.protocol in _FD_PROTOCOLS
+        self._fd_dropped = 0
         self._group_channel: str | int | None = spec.channel if self_filter is not None else None
         # rig.vbus.LocalBus: everything queued in one call (rig's own API, not python-can's)
         self._drain_queued: Callable[[int], Sequence[can.Message]] | None = getattr(
@@ -586,6 +587,11 @@ class RigBus:
     def own_frames_dropped(self) -> int:
         """How many looped-back own frames were dropped (udp_multicast only)."""
         return self._self_filter.dropped if self._self_filter is not None else 0
+
+    @property
+    def fd_frames_dropped(self) -> int:
+        """How many CAN FD frames arrived on this classic bus and were dropped."""
+        return self._fd_dropped
 
     # -- lifecycle ----------------------------------------------------------------------------
     def close(self) -> None:
@@ -686,6 +692,7 @@ class RigBus:
         if self._accept_nothing:
             return False
         if msg.is_fd and not self._is_fd:
+            self._fd_dropped += 1  # the loop counts and reports them (RunStats.frames_bad)
             return False
         soft = self._soft
         return soft is None or soft.matches(msg)

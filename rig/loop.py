@@ -267,6 +267,7 @@ class _Role:
         # no RX timeout can expire before this time: receptions only move deadlines later, so the
         # per-message check runs only once it has passed (then it is worked out again)
         self.timeouts_after_ns = -1
+        self.fd_dropped = 0  # of bus.fd_frames_dropped, already counted
 
 
 _FD_LENGTHS = frozenset((0, 1, 2, 3, 4, 5, 6, 7, 8, 12, 16, 20, 24, 32, 48, 64))
@@ -400,6 +401,10 @@ class Rig:
         where = self.config.where("nodes", np_.name)
         try:
             model = np_.model_class(np_.params)
+        except ConfigError as exc:
+            if str(exc).startswith(str(self.config.path)):
+                raise
+            raise ConfigError(f"{where}: {exc}") from exc
         except RigError:
             raise
         except Exception as exc:  # a model's own constructor failing: name it, one line
@@ -414,10 +419,10 @@ class Rig:
             for np_ in rp.nodes:
                 models[np_.name] = self._instantiate(np_)
         for rp in plan.roles:
-            role = _Role(rp, open_bus(rp.bus))
+            role = _Role(rp, self._open_bus(rp.name, "bus", rp.bus))
             self._roles.append(role)
             if rp.gateway is not None:
-                role.gateway = open_bus(rp.gateway)
+                role.gateway = self._open_bus(rp.name, "gateway", rp.gateway)
             tx_by_name: dict[str, _Tx] = {}
             for tp in rp.tx:
                 tx = _Tx(tp)
@@ -452,6 +457,12 @@ class Rig:
         self._event_counts: dict[tuple[str, str], int] = {}
         self._known = {(m.frame_id, m.is_extended_frame): m for m in plan.messages.values()}
         self._e2e_specs: dict[str, E2ESpec | None] = {x.name: x.e2e for r in plan.roles for x in r.rx}
+
+    def _open_bus(self, role: str, key: str, spec: str | Mapping[str, Any]) -> RigBus:
+        try:
+            return open_bus(spec)
+        except BusError as exc:
+            raise BusError(f"{self.config.where('roles', role, key)}: {exc}") from exc
 
     def _open_sinks(self, log_path: str | Path | bool | None, extra: Iterable[Sink]) -> None:
         cfg = self.config
@@ -728,6 +739,8 @@ class Rig:
                         frames = []
                     if len(frames) >= budget:
                         stats.rx_deferred += 1  # the rest next cycle: the loop keeps its schedule
+                    if role.bus.fd_frames_dropped != role.fd_dropped:
+                        self._fd_dropped(role, log_ns, stats)
                     for frame in frames:
                         self._receive(role, frame, log_ns, t_rel, stats, e2e_counts)
                     if t_rel > role.timeouts_after_ns:
@@ -880,6 +893,8 @@ class Rig:
         """
         stats.frames_in += 1
         problem = _frame_problem(frame)
+        if problem is None and frame.is_fd and not role.bus.is_fd:
+            problem = f"CAN FD frame 0x{frame.arbitration_id:X} on a classic CAN bus"
         if problem is not None:
             stats.frames_bad += 1
             self._limited(log_ns, "bad_frame", role.name, f"{role.name}: {problem}", stats.frames_bad,
@@ -969,6 +984,15 @@ class Rig:
         if not rx.local:
             for fsig in self._s_signals:
                 fsig(log_ns, rx.msg.name, decoded)
+
+    def _fd_dropped(self, role: _Role, log_ns: int, stats: RunStats) -> None:
+        """CAN FD frames the classic bus dropped below the loop: counted as bad frames, logged."""
+        n = role.bus.fd_frames_dropped - role.fd_dropped
+        role.fd_dropped = role.bus.fd_frames_dropped
+        stats.frames_in += n
+        stats.frames_bad += n
+        self._limited(log_ns, "bad_frame", f"{role.name}/fd", f"{role.name}: {n} CAN FD frame(s) on a classic CAN bus",
+                      stats.frames_bad, role=role.name)
 
     def _send_failed(self, role: _Role, message: str, exc: BusError, log_ns: int, stats: RunStats) -> None:
         """The bus refused a frame (TX buffer full, bus off, no ACK): counted and logged; the run goes on."""

@@ -291,11 +291,11 @@ def test_fuzzed_closed_loop_completes_counts_everything_and_keeps_its_verdicts(t
     assert st.stopped_by == "duration" and st.cycles == 12_000
     assert worst == {}
     # every frame counted: each of the 3 roles (plant, ecu, outside) receives every outside frame
-    # (CAN FD frames on this classic bus are dropped by the bus below the loop) and the rig's own
+    # (CAN FD frames, which this classic bus drops below the loop, as bad frames) and the rig's own
     # frames from the other roles; each lands in one of the counters (conflicts also in E2E)
-    assert injected > 10_000
+    assert injected > 10_000 and injected_fd > 1000
     rig_frames = st.frames_out * 2  # each frame sent by one role reaches the two others
-    assert st.frames_in == 3 * (injected - injected_fd) + rig_frames
+    assert st.frames_in == 3 * injected + rig_frames
     accounted = (st.frames_in_local + st.frames_bad + st.frames_conflict + st.frames_ignored + st.frames_unknown
                  + st.error_frames + sum(st.e2e.values()))
     assert accounted >= st.frames_in
@@ -401,3 +401,33 @@ def test_a_full_disk_mid_run_stops_the_run_and_says_why(tmp_path: Path, monkeypa
     assert [e.kind for e in sink.events][-1] == "error"
     frames = list(iter_messages(log, ["/can/tx"], problems=[]))  # readable up to the last complete record
     assert len(frames) > 1000
+
+
+def test_fd_frames_on_a_classic_bus_are_counted_and_logged(tmp_path: Path) -> None:
+    log = tmp_path / "fd.mcap"
+    with Rig(emfs("x", bus="virtual:fd_classic"), clock=VirtualClock(), log_path=log) as rig:
+        sender = can.Bus(interface="virtual", channel="fd_classic", protocol=can.CanProtocol.CAN_FD)
+
+        def inject(view: RigView) -> None:
+            if view.cycle == 100:
+                for _ in range(3):
+                    sender.send(can.Message(arbitration_id=0x202, is_fd=True, data=bytes(12)))
+
+        rig.add_hook(inject)
+        result = rig.run(until_ns=300 * MS)
+        sender.shutdown()
+    assert result.stats.frames_bad == 2 * 3  # both roles' classic buses got them
+    fd = [e for e in events(log, "bad_frame") if "CAN FD frame" in e["text"]]
+    assert fd and "on a classic CAN bus" in fd[0]["text"]
+
+
+def test_broken_pipe_is_not_success(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`rig ... | head -1`: when the reader goes away the command does not claim success (141)."""
+    import rig.cli.run
+    from rig.cli import EXIT_BROKEN_PIPE, main
+
+    def reader_gone(args: Any) -> int:
+        raise BrokenPipeError(32, "Broken pipe")
+
+    monkeypatch.setattr(rig.cli.run, "_run", reader_gone)
+    assert main(["run", str(EMFS)]) == EXIT_BROKEN_PIPE == 141

@@ -624,7 +624,7 @@ def test_log_export_command(sample: Path, tmp_path: Path, capsys: pytest.Capture
         export_log(sample, tmp_path / "x.pdf", "pdf")
     assert main(["log", "export", str(sample), "--format", "csv", "-o", str(sample)]) == 2
     err = capsys.readouterr().err
-    assert err == f"rig log export: {sample}: output would overwrite the log\n"
+    assert err == f"rig: error: {sample}: output would overwrite the log\n"
     assert sample.stat().st_size > 0  # untouched
     cut = tmp_path / "cut.mcap"
     cut.write_bytes(sample.read_bytes()[: sample.stat().st_size // 2])

@@ -14,7 +14,9 @@ a run that fails (a node raised, a thread died) exits 1 after its log has been c
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 
@@ -22,6 +24,8 @@ from rig.errors import RigError, RunError
 
 #: command modules of this package, in the order ``rig --help`` lists them
 COMMANDS = ("run", "dbc", "log", "plot")
+#: exit code when the output's reader closed the pipe before the command finished (128 + SIGPIPE)
+EXIT_BROKEN_PIPE = 141
 
 
 def version_text() -> str:
@@ -75,7 +79,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("rig: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
-        return 0
+        # the reader went away (``| head``): no more output, and not a success we can vouch for
+        with contextlib.suppress(OSError, ValueError):  # stdout may be no file (captured)
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ import argparse
 import math
 from typing import Any
 
-from rig.errors import ConfigError
+from rig.errors import BusError, ConfigError
 
 #: exit codes of a run ended by a signal (128 + the signal's number), as shells report them
 EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
@@ -39,9 +39,15 @@ def _duration_ns(seconds: float | None) -> int | None:
 
 def _run(args: argparse.Namespace) -> int:
     from rig.binding import plan_run
+    from rig.bus import parse_bus_spec
     from rig.config import load_config
     from rig.loop import Rig
 
+    if args.bus is not None:
+        try:
+            parse_bus_spec(args.bus)
+        except BusError as exc:
+            raise ConfigError(f"--bus: {exc}") from None
     cfg = load_config(args.config)
     plan = plan_run(cfg, roles=args.role, bus=args.bus, clock=args.clock, wait_mode=args.wait_mode,
                     duration_ns=_duration_ns(args.duration), observe=args.observe)
