@@ -240,9 +240,11 @@ class _Tx:
 
 
 class _Node:
-    __slots__ = ("dt", "every", "inputs", "log_every", "model", "name", "outputs")
+    __slots__ = ("dt", "every", "inputs", "log_every", "model", "name", "outputs", "overrides", "plan")
 
     def __init__(self, plan: NodePlan, model: Model) -> None:
+        self.plan = plan
+        self.overrides: dict[str, float] = {}  # inputs forced by a test step, applied after the bound ones
         self.name = plan.name
         self.model = model
         self.every = plan.every
@@ -563,6 +565,38 @@ class Rig:
         """End the current :meth:`run` after this cycle (from a hook); ``stopped_by`` is ``reason``."""
         self._stop_reason = reason
 
+    # ------------------------------------------------------------------ node inputs
+    def override_input(self, node: str, port: str, value: float) -> None:
+        """Force a node input to ``value`` [the port's unit] from the next step until
+        :meth:`release_input`; a bound input keeps its DBC range (one-line ConfigError)."""
+        n = self._node(node)
+        np_ = n.plan
+        ports = np_.model_class.declared_ports(np_.params)[0]
+        if port not in ports:
+            raise ConfigError(f'{self.config.path}: node "{node}" has no input "{port}" (inputs: {", ".join(ports)}).')
+        v = float(value)
+        binding = next((i for i in np_.inputs if i.port == port), None)
+        if binding is not None and not binding.ref.is_status:
+            lo, hi = signal_range(self.plan.db_messages[binding.ref.message], binding.ref.signal)
+            if not lo <= v <= hi:
+                side = f"greater than or equal to {lo:g}" if not v >= lo else f"less than or equal to {hi:g}"
+                raise ConfigError(f'{self.config.path}: node "{node}" input "{port}": Expected signal '
+                                  f'"{binding.ref.signal}" value {side} in message "{binding.ref.message}", but got {v:g}.')
+        elif v != v:
+            raise ConfigError(f'{self.config.path}: node "{node}" input "{port}": expected a number, but got nan.')
+        n.overrides[port] = v
+
+    def release_input(self, node: str, port: str) -> None:
+        """The input follows its binding again (safe when it is not overridden)."""
+        self._node(node).overrides.pop(port, None)
+
+    def _node(self, name: str) -> _Node:
+        for r in self._roles:
+            for n in r.nodes:
+                if n.name == name:
+                    return n
+        raise ConfigError(f'{self.config.path}: unknown node "{name}" (run here: {", ".join(self.nodes)}).')
+
     # ------------------------------------------------------------------ faults
     def inject(self, fault: Fault, *, at_ns: int | None = None, until_ns: int | None = None,
                role: str | None = None, where: str = "inject") -> FaultHandle:
@@ -756,6 +790,8 @@ class Rig:
                     mi = model.inputs
                     for port, src, key in node.inputs:
                         mi[port] = src[key]
+                    if node.overrides:
+                        mi.update(node.overrides)
                     try:
                         model.step(t_s, node.dt)
                     except RigError:

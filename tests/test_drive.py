@@ -292,3 +292,20 @@ def test_rig_run_applies_the_dbc_rules_before_the_first_cycle(dbc: Path, tmp_pat
     assert main(["run", str(cfg), "--no-log", "-q"]) == 2
     err = capsys.readouterr().err
     assert err.startswith("rig: error: ") and err.count("\n") == 1 and dbc.name in err
+
+
+def test_a_node_input_can_be_overridden_and_released(tmp_path: Path) -> None:
+    with Rig(emfs("drive_override"), clock=VirtualClock(), log_path=False) as rig:
+        rig.run(until_ns=2_000 * MS)
+        assert rig.nodes["decu"].outputs["demand_pph"] == pytest.approx(180.0)  # PLA 10 deg: idle
+        rig.override_input("decu", "pla_deg", 30.0)
+        rig.run(duration_ns=3_000 * MS)
+        assert rig.nodes["decu"].inputs["pla_deg"] == 30.0
+        assert rig.nodes["decu"].outputs["demand_pph"] == pytest.approx(320.0)  # the schedule at 30 deg
+        rig.release_input("decu", "pla_deg")
+        rig.run(duration_ns=3_000 * MS)
+        assert rig.nodes["decu"].outputs["demand_pph"] == pytest.approx(180.0)
+        with pytest.raises(ConfigError, match='Expected signal "PowerLeverAngle" value less than or equal to 120'):
+            rig.override_input("decu", "pla_deg", 121.0)
+        with pytest.raises(ConfigError, match='node "decu" has no input "nope"'):
+            rig.override_input("decu", "nope", 1.0)
