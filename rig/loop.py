@@ -553,6 +553,17 @@ class Rig:
         """Schedule time of the next cycle [ns]."""
         return self._k * self.plan.period_ns
 
+    def test_record(self, kind: str, record: Mapping[str, Any]) -> None:
+        """Give a test-sequence record ("step", "measurement", "case") to every sink, at the log time
+        of the current cycle (of the last one run, outside a hook)."""
+        for s in self.sinks:
+            s.test_record(self._log_ns, kind, record)
+
+    def attach(self, name: str, data: bytes, media_type: str = "application/octet-stream") -> None:
+        """A file that belongs to the run (the sequence it ran), for every sink."""
+        for s in self.sinks:
+            s.attachment(name, data, media_type)
+
     def add_hook(self, hook: Hook) -> Hook:
         """Call ``hook(view)`` every cycle in the loop thread, after the nodes and before TX."""
         self._hooks.append(hook)

@@ -84,6 +84,12 @@ class Sink:
     def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
         """Something happened: ``kind`` e.g. "timeout", "e2e", "fault", "fault_end", "stop"."""
 
+    def test_record(self, log_ns: int, kind: str, record: Mapping[str, Any]) -> None:
+        """A test-sequence record (:mod:`rig.sequence`): ``kind`` "step", "measurement" or "case"."""
+
+    def attachment(self, name: str, data: bytes, media_type: str) -> None:
+        """A file that belongs to the run (e.g. the sequence it ran)."""
+
     def end(self, log_ns: int, summary: Mapping[str, Any]) -> None:
         """The run is over: its final statistics (``stopped_by`` says why it ended)."""
 
@@ -141,6 +147,12 @@ class McapSink(Sink):
     def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
         self.writer.event(log_ns, kind, text, **fields)
 
+    def test_record(self, log_ns: int, kind: str, record: Mapping[str, Any]) -> None:
+        self.writer.test_record(log_ns, kind, record)
+
+    def attachment(self, name: str, data: bytes, media_type: str) -> None:
+        self.writer.add_attachment(name, data, media_type=media_type)
+
     @property
     def failed(self) -> bool:
         """The file stopped at a write failure (a full disk): what was written stays readable."""
@@ -190,6 +202,8 @@ class MemorySink(Sink):
     node_records: list[ValuesRecord] = field(default_factory=list)
     stats_records: list[ValuesRecord] = field(default_factory=list)
     events: list[EventRecord] = field(default_factory=list)
+    test_records: list[ValuesRecord] = field(default_factory=list)  # name = the record kind
+    attachments: dict[str, bytes] = field(default_factory=dict)
     summary: Mapping[str, Any] | None = None
     closed: int = 0
 
@@ -210,6 +224,12 @@ class MemorySink(Sink):
 
     def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
         self.events.append(EventRecord(log_ns, kind, text, dict(fields)))
+
+    def test_record(self, log_ns: int, kind: str, record: Mapping[str, Any]) -> None:
+        self.test_records.append(ValuesRecord(log_ns, kind, dict(record)))
+
+    def attachment(self, name: str, data: bytes, media_type: str) -> None:
+        self.attachments[name] = data
 
     def end(self, log_ns: int, summary: Mapping[str, Any]) -> None:
         self.summary = dict(summary)

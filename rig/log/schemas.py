@@ -188,6 +188,43 @@ def stats_schema(stats: Mapping[str, Any]) -> dict[str, Any]:
     return schema
 
 
+#: test-sequence records (rig.sequence): kind -> (topic, schema name)
+TEST_TOPICS: dict[str, tuple[str, str]] = {
+    "step": ("/test/steps", "rig.TestStep"),
+    "measurement": ("/test/measurements", "rig.TestMeasurement"),
+    "case": ("/test/cases", "rig.TestCase"),
+}
+_VERDICTS = ["pass", "fail", "error", "skipped", "inconclusive", "aborted"]
+
+
+def test_record_schema(kind: str) -> dict[str, Any]:
+    """Schema of a test record channel: the fields every record of the kind has, and more allowed."""
+    common: dict[str, Any] = {
+        "case": {"type": "string", "description": "case id (sequence, parameter point)"},
+        "name": {"type": "string"},
+        "verdict": {"type": "string", "enum": _VERDICTS},
+    }
+    extra: dict[str, dict[str, Any]] = {
+        "step": {"index": {"type": "integer"}, "kind": {"type": "string"}, "attempt": {"type": "integer"},
+                 "t_start_ns": {"type": "integer"}, "t_end_ns": {"type": "integer"},
+                 "message": {"type": "string"}},
+        "measurement": {"value": {"type": ["number", "null"]}, "unit": {"type": "string"},
+                        "limits": {"type": "string"}, "step": {"type": "string"}},
+        "case": {"params": {"type": "object"}, "t_start_ns": {"type": "integer"},
+                 "t_end_ns": {"type": "integer"}, "error": {"type": "string"}},
+    }
+    topic, title = TEST_TOPICS[kind]
+    return {
+        "$schema": "https://json-schema.org/draft/2020-12/schema",
+        "title": title,
+        "description": f"Test sequence {kind} records ({topic}).",
+        "type": "object",
+        "properties": {**common, **extra[kind]},
+        "required": ["case", "name", "verdict"],
+        "additionalProperties": True,
+    }
+
+
 def schema_bytes(schema: Mapping[str, Any]) -> bytes:
     """Compact UTF-8 JSON text of a schema, as stored in the MCAP Schema record."""
     return json.dumps(schema, separators=(",", ":"), sort_keys=False).encode()
@@ -204,6 +241,7 @@ __all__ = [
     "SCHEMA_NODE_PREFIX",
     "SCHEMA_SIGNALS_PREFIX",
     "SCHEMA_STATS",
+    "TEST_TOPICS",
     "TOPIC_EVENTS",
     "TOPIC_NODES_PREFIX",
     "TOPIC_RX",
@@ -215,4 +253,5 @@ __all__ = [
     "schema_bytes",
     "signals_schema",
     "stats_schema",
+    "test_record_schema",
 ]

@@ -111,6 +111,7 @@ from rig.log.schemas import (
     SCHEMA_NODE_PREFIX,
     SCHEMA_SIGNALS_PREFIX,
     SCHEMA_STATS,
+    TEST_TOPICS,
     TOPIC_EVENTS,
     TOPIC_NODES_PREFIX,
     TOPIC_RX,
@@ -121,6 +122,7 @@ from rig.log.schemas import (
     schema_bytes,
     signals_schema,
     stats_schema,
+    test_record_schema,
 )
 
 COMPRESSIONS: Final = ("zstd", "lz4", "none")
@@ -332,6 +334,7 @@ class RunLogWriter:
         self._signals: dict[str, _Channel] = {}
         self._nodes: dict[str, _Channel] = {}
         self._stats_channel: _Channel | None = None
+        self._test_channels: dict[str, _Channel] = {}
         self._json_str: dict[str, bytes] = {}
         self._attachment_index: list[bytes] = []
         self._metadata_index: list[bytes] = []
@@ -776,6 +779,20 @@ class RunLogWriter:
         elif self._closed:
             raise self._closed_error("stats")
         self._put(chan, log_time_ns, _dumps(self._name, "stats", stats), "stats")
+
+    def test_record(self, log_time_ns: int, kind: str, record: Mapping[str, Any]) -> None:
+        """Log a test-sequence record: ``kind`` "step", "measurement" or "case" on ``/test/steps``,
+        ``/test/measurements`` or ``/test/cases`` (channels created on first use)."""
+        if kind not in TEST_TOPICS:
+            raise LogError(f'{self._name}: test record kind must be one of {", ".join(TEST_TOPICS)}, got {kind!r}')
+        chan = self._test_channels.get(kind)
+        if chan is None:
+            topic, title = TEST_TOPICS[kind]
+            chan = self._test_channels[kind] = self._object_channel(topic, title, test_record_schema(kind),
+                                                                    f"test {kind}s")
+        elif self._closed:
+            raise self._closed_error(f"test {kind}")
+        self._put(chan, log_time_ns, _dumps(self._name, f"test {kind}", record), f"test {kind}")
 
     def event(self, log_time_ns: int, kind: str, text: str, **fields: Any) -> None:
         """Log an event on ``/rig/events``: ``kind`` e.g. "e2e", "timeout", "error", "info"."""
