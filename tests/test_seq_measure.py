@@ -430,6 +430,7 @@ def test_records_to_json_is_plain_strict_json() -> None:
     case = CaseRecord("c[x=1]", "c", params, ("smoke",), Verdict.FAIL, 0, 2_000_000_000, (step,), (meas,), "")
     params["x"] = "2"  # the record keeps its own copy
     doc = case.to_json()
+    assert doc["case"] == doc["id"] == "c[x=1]"
     assert doc["params"] == {"x": "1"}
     assert doc["tags"] == ["smoke"]
     assert doc["verdict"] == "fail"

@@ -133,8 +133,11 @@ class CaseRecord:
         return (self.t_end_ns - self.t_start_ns) / 1e9
 
     def to_json(self) -> dict[str, Any]:
-        """A plain dict with its steps and measurements as lists of their own dicts."""
+        """A plain dict with its steps and measurements as lists of their own dicts; ``"case"`` is
+        the id again, as every record on the ``/test/*`` channels names its case.
+        """
         return {
+            "case": self.id,
             "id": self.id,
             "name": self.name,
             "params": dict(self.params),
