@@ -209,7 +209,8 @@ def test_record_schema(kind: str) -> dict[str, Any]:
                  "t_start_ns": {"type": "integer"}, "t_end_ns": {"type": "integer"},
                  "message": {"type": "string"}},
         "measurement": {"value": {"type": ["number", "null"]}, "unit": {"type": "string"},
-                        "limits": {"type": "string"}, "step": {"type": "string"}},
+                        "limits": {"type": "string"},
+                        "step": {"type": "integer", "description": "index of its step in the case, -1 for the case itself"}},
         "case": {"params": {"type": "object"}, "t_start_ns": {"type": "integer"},
                  "t_end_ns": {"type": "integer"}, "error": {"type": "string"}},
     }
