@@ -98,6 +98,11 @@ def _shown(text: str) -> str:
     return text.replace(_NODE, "node:").replace(_MARK, "$")
 
 
+def _brief(text: str) -> str:
+    """``text`` shortened to 60 characters for a message."""
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
 @dataclass(frozen=True)
 class _Source:
     """Maps positions in the expression's text to positions in its file."""
@@ -139,8 +144,7 @@ class _Source:
 
     def text(self, node: ast.expr) -> str:
         """``node`` as written (shortened to 60 characters)."""
-        text = _shown(ast.get_source_segment("\n".join(self.lines), node) or ast.unparse(node))
-        return text if len(text) <= 60 else text[:57] + "..."
+        return _brief(_shown(ast.get_source_segment("\n".join(self.lines), node) or ast.unparse(node)))
 
     def error(self, node: ast.expr | ast.keyword, text: str) -> SequenceError:
         return SequenceError(self.start(node), text)
@@ -701,7 +705,7 @@ def parse_expr(text: str, pos: SourcePos) -> Expr:
         tree = ast.parse(prepared, mode="eval")
     except SyntaxError as e:
         at = src.at(e.lineno or 1, max((e.offset or 1) - 1, 0))
-        raise SequenceError(at, f"bad expression {text.strip()!r}: {_shown(e.msg)}") from None
+        raise SequenceError(at, f"bad expression {_brief(text.strip())!r}: {_shown(e.msg)}") from None
     except (MemoryError, RecursionError):
         raise SequenceError(pos, f"expression nested more than {MAX_DEPTH} levels deep") from None
     checker = _Checker(src)
