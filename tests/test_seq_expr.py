@@ -163,7 +163,8 @@ def test_filt_step_response_is_exact() -> None:
         assert ev.step(k * PERIOD_NS) == pytest.approx(1 - math.exp(-t_s / tau_s), abs=1e-9), k
     # a cycle of 3 periods: the same exact discretisation over the longer step
     y = ev.step(499 * PERIOD_NS)
-    assert ev.step(502 * PERIOD_NS) == pytest.approx(1 - (1 - y) * math.exp(-0.003 / tau_s), abs=1e-12)
+    expected = 1 - (1 - y) * math.exp(-0.003 / tau_s)
+    assert ev.step(502 * PERIOD_NS) == pytest.approx(expected, abs=1e-12)
 
 
 def test_filt_starts_at_the_first_value_and_reset_restarts_it() -> None:

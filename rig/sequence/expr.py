@@ -29,7 +29,9 @@ every cycle).
 Speed: ``bind`` compiles the tree into nested closures (constants folded, a comparison with a
 constant specialised), so ``step`` walks no AST. One ``step`` of
 ``abs(A.x - B.y) < 5 and C.$valid == 1`` over getters like :meth:`rig.view.RigView.ref` takes
-about 0.9 µs (timeit, Python 3.11, this project's 2-core CI machine); one with ``der`` about 1.3 µs.
+about 0.45 µs, ``der(A.x) > 1 and C.$valid == 1`` about 0.5 µs (timeit, best of 5 × 200 000
+steps, Python 3.11 on the shared 2-core development machine); ``parse_expr`` + ``bind`` about
+0.1 ms.
 """
 
 from __future__ import annotations
@@ -144,7 +146,8 @@ class _Source:
 
     def text(self, node: ast.expr) -> str:
         """``node`` as written (shortened to 60 characters)."""
-        return _brief(_shown(ast.get_source_segment("\n".join(self.lines), node) or ast.unparse(node)))
+        text = ast.get_source_segment("\n".join(self.lines), node) or ast.unparse(node)
+        return _brief(_shown(text))
 
     def error(self, node: ast.expr | ast.keyword, text: str) -> SequenceError:
         return SequenceError(self.start(node), text)
@@ -202,10 +205,13 @@ class _Checker:
             case ast.BinOp(op=ast.Add() | ast.Sub() | ast.Mult() | ast.Div()):
                 self.number(node.left, depth + 1)
                 self.number(node.right, depth + 1)
-            case ast.UnaryOp() | ast.BinOp():
-                at = self.src.start(node) if isinstance(node, ast.UnaryOp) else self.src.after(node.left)
-                raise SequenceError(at, f"operator not allowed in {self.src.text(node)!r} "
-                                        f"(allowed: {_ALLOWED})")
+            case ast.UnaryOp():
+                raise self.src.error(node, f"operator not allowed in {self.src.text(node)!r} "
+                                           f"(allowed: {_ALLOWED})")
+            case ast.BinOp():
+                raise SequenceError(self.src.after(node.left), "operator not allowed in "
+                                                               f"{self.src.text(node)!r} "
+                                                               f"(allowed: {_ALLOWED})")
             case ast.BoolOp():
                 for operand in node.values:
                     self.number(operand, depth + 1)
@@ -215,8 +221,8 @@ class _Checker:
                 self._call(node, depth)
             case _:
                 what = _WHAT.get(type(node), f"{type(node).__name__} expressions")
-                raise self.src.error(node, f"{what} are not allowed in an expression "
-                                           f"(only numbers, signals, {_ALLOWED}, {', '.join(FUNCTIONS)})")
+                raise self.src.error(node, f"{what} are not allowed in an expression (only "
+                                           f"numbers, signals, {_ALLOWED}, {', '.join(FUNCTIONS)})")
         return False
 
     def _literal(self, node: ast.Constant) -> None:
@@ -228,7 +234,8 @@ class _Checker:
 
     def _identifier(self, name: str, at: SourcePos) -> None:
         if name.startswith("__"):
-            raise SequenceError(at, f'names starting with "__" are not allowed, got "{_shown(name)}"')
+            raise SequenceError(at, 'names starting with "__" are not allowed, '
+                                    f'got "{_shown(name)}"')
 
     def _ref(self, node: ast.Attribute | ast.Name) -> str:
         if isinstance(node, ast.Name):
@@ -257,7 +264,8 @@ class _Checker:
                                                      "starts with node:")
         if node.attr.startswith(_MARK) and base.id.startswith(_NODE):
             raise SequenceError(self.src.attr(node), f'"{_ref_name(node)}": a node port has no '
-                                                     f'status ({", ".join(STATUSES)} are of messages)')
+                                                     f'status ({", ".join(STATUSES)} are of '
+                                                     "messages)")
         return _ref_name(node)
 
     def _compare(self, node: ast.Compare, depth: int) -> None:
@@ -272,12 +280,15 @@ class _Checker:
             if not (strings[i] or strings[i + 1]):
                 continue
             if strings[i] and strings[i + 1]:
-                raise self.src.error(left, "two strings compared: a choice name is compared to a signal")
+                raise self.src.error(left, "two strings compared: a choice name is compared to "
+                                           "a signal")
             text, signal = (left, right) if strings[i] else (right, left)
             if not isinstance(op, ast.Eq | ast.NotEq):
-                raise SequenceError(self.src.after(left), f"choice name {self.src.text(text)} compared "
-                                                          "with an order: only == and != compare choices")
-            if not _is_ref(signal) or (isinstance(signal, ast.Attribute) and signal.attr.startswith(_MARK)):
+                raise SequenceError(self.src.after(left), f"choice name {self.src.text(text)} "
+                                                          "compared with an order: only == and != "
+                                                          "compare choices")
+            status = isinstance(signal, ast.Attribute) and signal.attr.startswith(_MARK)
+            if not _is_ref(signal) or status:
                 raise self.src.error(text, f"choice name {self.src.text(text)} compared to "
                                            f"{self.src.text(signal)!r}: a choice name is "
                                            "compared to a signal Message.Signal")
@@ -292,8 +303,8 @@ class _Checker:
         name = func.id
         if name not in FUNCTIONS:
             raise self.src.error(func, f'unknown function "{_shown(name)}" ({allowed})')
-        for keyword in node.keywords:
-            raise self.src.error(keyword, f"{name}() takes no keyword arguments")
+        if node.keywords:
+            raise self.src.error(node.keywords[0], f"{name}() takes no keyword arguments")
         for arg in node.args:
             if isinstance(arg, ast.Starred):
                 raise self.src.error(arg, f"{name}() takes no *arguments")
@@ -315,7 +326,7 @@ class _Checker:
 
 @dataclass(frozen=True)
 class _Code:
-    """A compiled part: ``fn()`` its value; ``const`` it when fixed; ``boolean`` if only 1.0 / 0.0."""
+    """A compiled part: ``fn()`` its value; ``const`` it when fixed; ``boolean``: only 1.0 / 0.0."""
 
     fn: Getter
     const: float | None = None
@@ -564,19 +575,21 @@ class _Compiler:
                                        f'(choices: {", ".join(table)})')
         return _const(float(table[choice]))
 
-    def _operand(self, node: ast.expr, other: ast.expr) -> _Code:
-        if isinstance(node, ast.Constant) and isinstance(node.value, str):
-            assert isinstance(other, ast.Attribute)
-            return self._choice(node, other)
-        return self.code(node)
-
     def _compare(self, node: ast.Compare) -> _Code:
+        """A chain ``a < b < c`` as ``a < b and b < c``, each operand compiled once."""
         operands = [node.left, *node.comparators]
-        for o in operands:  # unknown signals first, then choice names
-            if not isinstance(o, ast.Constant):
-                self.code(o)
-        return reduce(_and, [_comparison(type(op), self._operand(a, b), self._operand(b, a))
-                             for op, a, b in zip(node.ops, operands, operands[1:], strict=False)])
+        codes = [None if isinstance(o, ast.Constant) and isinstance(o.value, str) else self.code(o)
+                 for o in operands]  # unknown signals first, then choice names
+
+        def operand(i: int, other: int) -> _Code:
+            code, node, signal = codes[i], operands[i], operands[other]
+            if code is not None:
+                return code
+            assert isinstance(node, ast.Constant) and isinstance(signal, ast.Attribute)
+            return self._choice(node, signal)
+
+        return reduce(_and, [_comparison(type(op), operand(i, i + 1), operand(i + 1, i))
+                             for i, op in enumerate(node.ops)])
 
     def _call(self, name: str, args: list[ast.expr]) -> _Code:
         if name == "der":
@@ -681,7 +694,8 @@ def _prepare(text: str, src: _Source) -> str:
             i = m.start()
             status = "$" + m["status"]
             if status not in STATUSES:
-                raise SequenceError(at(i), f'unknown status "{status}" (known: {", ".join(STATUSES)})')
+                raise SequenceError(at(i), f'unknown status "{status}" '
+                                           f'(known: {", ".join(STATUSES)})')
             if not i or text[i - 1] != ".":
                 raise SequenceError(at(i), f'status "{status}" needs its message: Message.{status}')
         out += (text[last:i], _MARK)
@@ -705,7 +719,8 @@ def parse_expr(text: str, pos: SourcePos) -> Expr:
         tree = ast.parse(prepared, mode="eval")
     except SyntaxError as e:
         at = src.at(e.lineno or 1, max((e.offset or 1) - 1, 0))
-        raise SequenceError(at, f"bad expression {_brief(text.strip())!r}: {_shown(e.msg)}") from None
+        what = f"bad expression {_brief(text.strip())!r}: {_shown(e.msg)}"
+        raise SequenceError(at, what) from None
     except (MemoryError, RecursionError):
         raise SequenceError(pos, f"expression nested more than {MAX_DEPTH} levels deep") from None
     checker = _Checker(src)
