@@ -144,6 +144,8 @@ class Case:
         self._t_start_ns = rig.t_ns
         self._closed = False
         self._suspended_depth = 0
+        #: the attempt number the next step records carry (a runner's ``retry: N`` sets it)
+        self.attempt = 1
         rig.add_hook(self._on_cycle)
 
     # ---------------------------------------------------------------------- expressions
@@ -233,7 +235,7 @@ class Case:
         if self._step is not None:  # nested: part of the enclosing step
             yield self._step
             return
-        st = _Step(self._index, name, kind, self.rig.t_ns)
+        st = _Step(self._index, name, kind, self.rig.t_ns, self.attempt)
         self._index += 1
         self._step = st
         try:
