@@ -436,6 +436,54 @@ class Case:
             self._measured(record)
             return record
 
+    def measure_all(self, over_s: float, measurements: list[Mapping[str, Any]], *,
+                    name: str = "", pos: SourcePos | None = None) -> list[MeasurementRecord]:
+        """Several measurements over the same window of ``over_s`` [s] (one step): each mapping has
+        the keywords of :meth:`measure` (``name``, ``kind``, limits, inputs, parameters)."""
+        from rig.sequence.measure import KINDS
+
+        where = pos or self.pos
+        if not (math.isfinite(over_s) and over_s > 0):
+            raise SequenceError(where, f"measure: Expected over_s greater than 0, but got {over_s}.")
+        prepared: list[tuple[MeasurementSpec, Measurement, tuple[str, ...]]] = []
+        for spec_doc in measurements:
+            d = dict(spec_doc)
+            mname, kind = str(d.pop("name")), str(d.pop("kind"))
+            limits = Limits(d.pop("low", None), d.pop("high", None), d.pop("equals", None),
+                            d.pop("tolerance", 0.0), pos=where)
+            spec = MeasurementSpec(mname, kind, str(d.pop("unit", "")), limits, str(d.pop("doc", "")), pos=where)
+            cls = KINDS[kind]
+            missing = [i for i in cls.inputs if i not in d]
+            if missing:
+                raise SequenceError(where, f'measurement "{mname}": Expected input "{missing[0]}" ({kind} takes '
+                                           f'{", ".join(cls.inputs)}), but it is missing.')
+            exprs = tuple(str(d.pop(i)) for i in cls.inputs)
+            prepared.append((spec, create(kind, d, where), exprs))
+        label = name or "measure " + ", ".join(sp.name for sp, _, _ in prepared)
+        with self.step(label, "measure") as st:
+            windows = []
+            for spec, m, exprs in prepared:
+                evs = tuple(self.expr(e, where) for e in exprs)
+                for ev in evs:
+                    ev.step(self.rig.t_ns)
+                windows.append(_Window(spec, m, evs, self.rig.t_ns))
+            self._windows.extend(windows)
+            try:
+                self._run_for(over_s)
+            finally:
+                for w in windows:
+                    self._windows.remove(w)
+                    for ev in w.inputs:
+                        self._evaluators.remove(ev)
+            records = []
+            for w in windows:
+                record = w.spec.judge(w.measurement.result(), t_start_ns=w.t_start_ns, t_end_ns=self.rig.t_ns,
+                                      step=st.index, message=w.measurement.note())
+                st.measurements.append(record)
+                self._measured(record)
+                records.append(record)
+            return records
+
     def _measured(self, record: MeasurementRecord) -> None:
         self.measurements.append(record)
         self.rig.test_record("measurement", record.to_json() | {"case": self.id})
