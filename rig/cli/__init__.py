@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from rig.errors import RigError, RunError
 
 #: command modules of this package, in the order ``rig --help`` lists them
-COMMANDS = ("run", "dbc", "log", "plot")
+COMMANDS = ("run", "test", "dbc", "log", "plot")
 #: exit code when the output's reader closed the pipe before the command finished (128 + SIGPIPE)
 EXIT_BROKEN_PIPE = 141
 
