@@ -66,7 +66,7 @@ def pytest_addoption(parser: pytest.Parser) -> None:
 
 def pytest_collect_file(file_path: Path, parent: pytest.Collector) -> SequenceFile | None:
     if file_path.name.endswith(SUFFIX):
-        return SequenceFile.from_parent(parent, path=file_path)  # type: ignore[no-any-return]
+        return SequenceFile.from_parent(parent, path=file_path)
     return None
 
 
@@ -79,11 +79,10 @@ class SequenceFile(pytest.File):
         for plan in expand(load_sequence(self.path)):
             yield SequenceItem.from_parent(self, name=plan.id, plan=plan)
 
-    def repr_failure(self, excinfo: ExceptionInfo[BaseException],
-                     style: Any = None) -> str | TerminalRepr:
+    def repr_failure(self, excinfo: ExceptionInfo[BaseException]) -> str | TerminalRepr:  # type: ignore[override]  # as pytest.Collector
         if isinstance(excinfo.value, RigError):  # a malformed sequence: its one line, no traceback
             return str(excinfo.value)
-        return super().repr_failure(excinfo, style)
+        return super().repr_failure(excinfo)
 
 
 class SequenceItem(pytest.Item):
