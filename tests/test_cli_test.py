@@ -7,8 +7,11 @@ configs/emfs_fuel.yaml, in-process and as ``python -m rig test`` (including Ctrl
 
 from __future__ import annotations
 
+import io
 import itertools
+import re
 import sys
+import time
 import types
 import xml.etree.ElementTree as ET
 from collections.abc import Callable, Iterator, Mapping
@@ -336,3 +339,36 @@ def test_problems_name_failed_steps_without_measurements() -> None:
         'step 1 wait_until "wait until EMFS_Fuel.FuelFlow > 300" fail: not true within 5 s',
     ]
 
+
+
+class TtyText(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def runs_in(clock: str, seconds: float) -> Behaviour:
+    """A case that tells its sinks its clock, finishes a step, then takes ``seconds`` of wall time."""
+    def run(plan: FakePlan, options: Mapping[str, Any]) -> FakeResult:
+        for sink in options["sinks"]:
+            sink.start(types.SimpleNamespace(clock=clock))
+            sink.test_record(0, "step", {"case": plan.id})
+        time.sleep(seconds)
+        return FakeResult(record(plan.id, Verdict.PASS), None, {})
+    return run
+
+
+def test_progress_line_on_a_tty_in_wall_time_only(
+        fake: Callable[..., FakeFile], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    two_cases(fake, runs_in("wall", 0.7), runs_in("virtual", 0.7))
+    err = TtyText()
+    monkeypatch.setattr(sys, "stderr", err)
+    assert main(["test", "fuel.seq.yaml"]) == 0
+    text = err.getvalue()
+    assert re.search(r"\r\x1b\[Krig test: \[1/2\] fuel\[pla=30\]  0\.\d s, 1 step done", text), text
+    assert "[2/2]" not in text  # virtual time: no progress
+    assert text.endswith("\r\033[K")  # cleared before the case's own line
+    capsys.readouterr()
+    err.seek(0)
+    err.truncate()
+    assert main(["test", "fuel.seq.yaml", "-q"]) == 0
+    assert err.getvalue() == ""
