@@ -124,6 +124,8 @@ _TOP_KEYS: Final = ("name", "rig", "roles", "params", "tags", "parameters", "des
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 _BRACE = re.compile(r"\{\{|\}\}|\{([^{}]*)\}|[{}]")
 _YAML: Final = "tag:yaml.org,2002:"
+_MAP_TAG: Final = f"{_YAML}map"
+_SEQ_TAG: Final = f"{_YAML}seq"
 _SCALAR_TAGS: Final = {f"{_YAML}{t}" for t in ("str", "int", "float", "bool", "null")}
 
 
@@ -182,6 +184,10 @@ class _Reader:
         return pos
 
     def read(self, node: Node) -> _Y:
+        allowed = _MAP_TAG if isinstance(node, MappingNode) else _SEQ_TAG if isinstance(node, SequenceNode) else None
+        if allowed is not None and node.tag != allowed:
+            raise SequenceError(self.at(node), f'YAML tag "{_tag(node.tag)}" is not allowed (only plain YAML: '
+                                               "mappings, lists, strings, numbers, true/false, null).")
         if isinstance(node, MappingNode):
             values: dict[str, _Y] = {}
             keys: dict[str, SourcePos] = {}

@@ -1,0 +1,5 @@
+# expect: clear: no fault with id "loss"
+rig: ../../../configs/emfs_fuel.yaml
+steps:
+  - fault: {id: drop1, kind: drop, message: EMFS_Fuel}
+  - clear: loss

@@ -1,0 +1,4 @@
+# expect: YAML tag "!env" is not allowed
+rig: ../../../configs/emfs_fuel.yaml
+steps:
+  - wait: !env WAIT

@@ -1,0 +1,4 @@
+# expect: duplicate key "steps"
+rig: ../../../configs/emfs_fuel.yaml
+steps: []
+steps: []

@@ -1,0 +1,3 @@
+rig: ../../../../configs/emfs_full.yaml
+steps:
+  - wait: 1

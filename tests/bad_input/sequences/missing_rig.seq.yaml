@@ -1,0 +1,4 @@
+# expect: missing key "rig"
+name: no rig
+steps:
+  - wait: 1

@@ -1,0 +1,3 @@
+# expect: expected UTF-8
+rig: ../../../configs/emfs_fuel.yaml
+description: café

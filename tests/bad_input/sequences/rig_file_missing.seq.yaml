@@ -1,0 +1,4 @@
+# expect: rig config "../nowhere/rig.yaml" not found
+rig: ../nowhere/rig.yaml
+steps:
+  - wait: 1

@@ -1,0 +1,5 @@
+# expect: could never act
+rig: ../../../configs/emfs_fuel.yaml
+roles: [ecu]
+steps:
+  - set: {target: EMFS_Fuel.FuelFlow, value: 10}

@@ -1,0 +1,5 @@
+# expect: unknown role "hil"
+rig: ../../../configs/emfs_fuel.yaml
+roles: [hil]
+steps:
+  - wait: 1

@@ -1,0 +1,4 @@
+# expect: unknown key "stepz"
+rig: ../../../configs/emfs_fuel.yaml
+stepz:
+  - wait: 1
