@@ -304,7 +304,7 @@ def test_corpus_positions_point_at_the_culprit() -> None:
     assert pos("attribute_dunder.seq.yaml") == "4:49"
     # '  - set: {target: RIG_Operator.PowerLeverAngle, value: "{pla}"}' -> the "{" of {pla}
     assert pos("unknown_parameter.seq.yaml") == "5:57"
-    # 'EMFS_Fuel.FuelFlow > {level}' substitution does not shift what comes before it
+    # '  - wait_until: {condition: "EMFS_Fuel.Nope > 1", timeout_s: 1}' -> the signal, found at binding
     assert pos("unknown_signal.seq.yaml") == "4:30"
     assert pos("unknown_step.seq.yaml") == "4:5"
 
