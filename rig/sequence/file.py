@@ -85,6 +85,7 @@ __all__ = [
     "FaultStep",
     "HoldStep",
     "LogStep",
+    "MeasureAllStep",
     "MeasureStep",
     "NodeParams",
     "PlayStep",
@@ -437,6 +438,15 @@ class MeasureStep(Step):
 
 
 @dataclass(frozen=True, kw_only=True)
+class MeasureAllStep(Step):
+    """Several measurements over one window of ``over_s`` [s] (``measure: {over_s, measurements: [...]}``)."""
+
+    KIND: ClassVar[str] = "measure"
+    over_s: float
+    measurements: tuple[MeasureStep, ...]
+
+
+@dataclass(frozen=True, kw_only=True)
 class FaultStep(Step):
     """A fault (:mod:`rig.faults`) from the next cycle for ``duration_s`` [s] (None: until cleared
     or the case ends); ``id`` names it for a ``clear`` step ("" for none)."""
@@ -544,6 +554,9 @@ class CaseBody:
                 yield s.condition
             elif isinstance(s, MeasureStep):
                 yield from s.inputs.values()
+            elif isinstance(s, MeasureAllStep):
+                for one in s.measurements:
+                    yield from one.inputs.values()
 
     def targets(self) -> Iterator[Target]:
         for s in self.all_steps():
@@ -939,6 +952,26 @@ class _Parser:
         return LogStep(text=self.text(y, "log"), **common)
 
     def _measure(self, y: _Y, common: dict[str, Any]) -> Step:
+        if isinstance(y.value, dict) and "measurements" in y.value:
+            m = self.mapping(y, "measure", ("over_s", "measurements"), ("over_s", "measurements"))
+            over_s = self.number(m["over_s"], "measure over_s", low=0)
+            if over_s <= 0:
+                raise SequenceError(m["over_s"].pos, f"measure over_s: expected a value greater than 0, but got {over_s:g}.")
+            items = m["measurements"]
+            if not isinstance(items.value, list) or not items.value:
+                raise SequenceError(items.pos, f"measure measurements: expected a list of measurements, but got {_show(items)}.")
+            parts = []
+            for item in items.value:
+                one = self._measure(item, {**common, "pos": item.pos})
+                assert isinstance(one, MeasureStep)
+                if "over_s" in (item.value if isinstance(item.value, dict) else {}):
+                    raise SequenceError(item.keys["over_s"], 'measure: "over_s" is the window of all measurements: give it once, above.')
+                parts.append(one)
+            names = [p_.name for p_ in parts]
+            dup = next((n for n in names if names.count(n) > 1), None)
+            if dup is not None:
+                raise SequenceError(items.pos, f'measure measurements: the name "{dup}" is given twice.')
+            return MeasureAllStep(over_s=over_s, measurements=tuple(parts), **common)
         base = ("name", "kind", "over_s", "unit", "low", "high", "equals", "tolerance", "doc")
         m = self.mapping(y, "measure", None, ("name", "kind"))
         name = self.text(m["name"], "measure name")
@@ -1350,6 +1383,12 @@ class _Runner:
             case.measure(s.name, s.kind, over_s=s.over_s, unit=s.unit, low=limits.low, high=limits.high,
                          equals=limits.equals, tolerance=limits.tolerance, doc=s.doc, pos=s.pos,
                          **{k: c.text for k, c in s.inputs.items()}, **s.params)
+        elif isinstance(s, MeasureAllStep):
+            case.measure_all(s.over_s, [
+                {"name": one.name, "kind": one.kind, "unit": one.unit, "low": one.limits.low,
+                 "high": one.limits.high, "equals": one.limits.equals, "tolerance": one.limits.tolerance,
+                 "doc": one.doc, **{k: c.text for k, c in one.inputs.items()}, **one.params}
+                for one in s.measurements], name=s.label, pos=s.pos)
         elif isinstance(s, FaultStep):
             handle = case.fault(s.kind, duration_s=s.duration_s, **s.params)
             if s.id:
