@@ -10,6 +10,8 @@ from __future__ import annotations
 import io
 import itertools
 import re
+import signal
+import subprocess
 import sys
 import time
 import types
@@ -372,3 +374,103 @@ def test_progress_line_on_a_tty_in_wall_time_only(
     err.truncate()
     assert main(["test", "fuel.seq.yaml", "-q"]) == 0
     assert err.getvalue() == ""
+
+
+# ---------------------------------------------------------------------- real sequences (rig.sequence.file)
+EMFS = ROOT / "configs" / "emfs_fuel.yaml"
+FUEL = """\
+name: {name}
+rig: {rig}
+tags: [fuel]
+parameters: {{rms_high: {limits}}}
+preconditions:
+  - {{condition: "EMFS_Fuel.$valid == 1 and RIG_Operator.$valid == 1", timeout_s: 2}}
+constraints:
+  - {{name: no timeouts, condition: "stats.timeouts == 0"}}
+steps:
+  - set: {{target: RIG_Operator.PowerLeverAngle, value: 30}}
+  - wait_until: {{condition: "abs(EMFS_Fuel.FuelFlow - 320) < 5", timeout_s: 5}}
+  - wait: 3
+  - measure: {{name: flow tracking error, kind: rms_error, over_s: 3, unit: PPH, high: "{{rms_high}}",
+              actual: EMFS_Fuel.FuelFlow, reference: DECU_Status.FuelFlowDemand}}
+"""
+
+
+def fuel_sequences(d: Path) -> tuple[Path, Path]:
+    """``fuel pass`` (RMS error <= 1 and <= 2 PPH: two cases) and ``fuel fail`` (<= 0.001 PPH)."""
+    good, bad = d / "pass.seq.yaml", d / "fail.seq.yaml"
+    good.write_text(FUEL.format(name="fuel pass", rig=EMFS, limits="[1, 2]"))
+    bad.write_text(FUEL.format(name="fuel fail", rig=EMFS, limits="[0.001]"))
+    return good, bad
+
+
+def test_real_sequences_pass_and_fail_with_logs_junit_and_report(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    fuel_sequences(tmp_path)
+    logs, junit, report = tmp_path / "logs", tmp_path / "j.xml", tmp_path / "r.html"
+    code = main(["test", str(tmp_path), "--log-dir", str(logs), "--junit", str(junit), "--report", str(report)])
+    out = capsys.readouterr().out
+    assert code == 1, out
+    lines = out.splitlines()
+    assert lines[0].startswith("FAIL") and "fuel fail[rms_high=0.001]" in lines[0]  # files in sorted order
+    assert re.fullmatch(r" +flow tracking error = 0\.\d+ PPH, limits x <= 0\.001: fail", lines[1]), lines[1]
+    assert [ln.split()[0] for ln in lines[2:4]] == ["PASS", "PASS"]
+    assert "3 cases: 2 pass, 1 fail: FAIL" in out
+    from rig.log.reader import iter_messages
+
+    mcaps = sorted(p.name for p in logs.iterdir())
+    assert mcaps == ["fuel_fail_rms_high=0.001.mcap", "fuel_pass_rms_high=1.mcap", "fuel_pass_rms_high=2.mcap"]
+    verdicts = [m["verdict"] for _, _, m in iter_messages(logs / mcaps[0], ["/test/cases"])]
+    assert verdicts == ["fail"]
+    cases = {c.get("name"): c for c in ET.parse(junit).getroot().iter("testcase")}
+    assert set(cases) == {"fuel fail[rms_high=0.001]", "fuel pass[rms_high=1]", "fuel pass[rms_high=2]"}
+    assert cases["fuel fail[rms_high=0.001]"].find("failure") is not None
+    html = report.read_text()
+    assert "flow tracking error" in html and "data:image/png;base64," in html  # plots of the signals named
+
+    # -k and --tag on the same files; virtual time: the same measured values again
+    assert main(["test", str(tmp_path), "-k", "pass and not 2", "--tag", "fuel", "-q"]) == 0
+    again = capsys.readouterr().out
+    assert "fuel pass[rms_high=1]" in again and "rms_high=2" not in again and "1 case: 1 pass: PASS" in again
+
+
+def test_python_m_rig_test_malformed_sequence_exit_2(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.seq.yaml"
+    bad.write_text(f"rig: {EMFS}\nsteps:\n  - wiat: 1\n")
+    proc = subprocess.run([sys.executable, "-m", "rig", "test", str(bad)], capture_output=True, text=True,
+                          timeout=120, cwd=tmp_path)
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stdout == ""
+    assert proc.stderr.count("\n") == 1 and proc.stderr.startswith(f"rig: error: {bad}:3:")
+    assert "wiat" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_ctrl_c_aborts_the_running_case_exit_130_and_junit_says_aborted(tmp_path: Path) -> None:
+    seq = tmp_path / "long.seq.yaml"
+    seq.write_text(f"name: long wait\nrig: {EMFS}\nsteps:\n  - wait: 60\n"
+                   "  - measure: {name: demand, kind: value_at, value: DECU_Status.FuelFlowDemand}\n")
+    second = tmp_path / "next.seq.yaml"
+    second.write_text(f"name: never run\nrig: {EMFS}\nsteps:\n  - wait: 1\n")
+    junit, logs = tmp_path / "j.xml", tmp_path / "logs"
+    proc = subprocess.Popen([sys.executable, "-m", "rig", "test", str(seq), str(second), "--clock", "wall",
+                             "--junit", str(junit), "--log-dir", str(logs)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=tmp_path)
+    try:
+        deadline = time.monotonic() + 60
+        while not (logs / "long_wait.mcap").exists():
+            assert proc.poll() is None and time.monotonic() < deadline, proc.communicate()
+            time.sleep(0.05)
+        time.sleep(1.0)  # inside the wait step
+        proc.send_signal(signal.SIGINT)
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.communicate()
+    assert proc.returncode == 130, (out, err)
+    assert out.startswith("ABORTED") and "long wait" in out.splitlines()[0]
+    assert "1 case not run" in out and "Traceback" not in err
+    (case,) = ET.parse(junit).getroot().iter("testcase")
+    error = case.find("error")
+    assert case.get("name") == "long wait" and error is not None and error.get("type") == "aborted"
+    assert 0.5 < float(case.get("time") or 0) < 30  # aborted during the 60 s wait

@@ -29,6 +29,18 @@ EMFS = ROOT / "configs" / "emfs_fuel.yaml"
 S = 1_000_000_000
 
 
+@pytest.fixture(scope="module", autouse=True)
+def _models_imported() -> None:
+    """Import what a run of the EMFS rig imports (numpy, numba, the models) before any in-process
+    pytester run: pytester drops the modules first imported inside a run, and numpy cannot be
+    imported twice in one process."""
+    from rig.config import load_config
+    from rig.loop import Rig
+
+    with Rig(load_config(EMFS), bus="local:test-seq-pytest-imports", log_path=False):
+        pass
+
+
 # ---------------------------------------------------------------------- a fake rig.sequence.file
 @dataclass(frozen=True)
 class FakeSequence:
@@ -185,3 +197,52 @@ def test_rig_fixture_builds_rigs_on_their_own_bus_and_closes_them(pytester: pyte
             assert KEEP and all(r._closed for r in KEEP)
     """)
     pytester.runpytest("-p", "no:cacheprovider").assert_outcomes(passed=2)
+
+
+# ---------------------------------------------------------------------- real sequences (rig.sequence.file)
+FUEL = """\
+name: {name}
+rig: {rig}
+tags: [fuel]
+parameters: {{rms_high: {limits}}}
+preconditions:
+  - {{condition: "EMFS_Fuel.$valid == 1 and RIG_Operator.$valid == 1", timeout_s: 2}}
+steps:
+  - set: {{target: RIG_Operator.PowerLeverAngle, value: 30}}
+  - wait_until: {{condition: "abs(EMFS_Fuel.FuelFlow - 320) < 5", timeout_s: 5}}
+  - wait: 3
+  - measure: {{name: flow tracking error, kind: rms_error, over_s: 3, unit: PPH, high: "{{rms_high}}",
+              actual: EMFS_Fuel.FuelFlow, reference: DECU_Status.FuelFlowDemand}}
+"""
+
+
+def test_real_sequences_pass_fail_k_and_junitxml(pytester: pytest.Pytester) -> None:
+    pytester.makefile(".seq.yaml", good=FUEL.format(name="fuel", rig=EMFS, limits="[1, 2]"),
+                      bad=FUEL.format(name="tight", rig=EMFS, limits="[0.001]"))
+    result = pytester.runpytest("-v", "--junitxml=out.xml", "--rig-log-dir=logs")
+    result.assert_outcomes(passed=2, failed=1)
+    result.stdout.fnmatch_lines([
+        "bad.seq.yaml::tight[[]rms_high=0.001[]] FAILED*",
+        "good.seq.yaml::fuel[[]rms_high=1[]] PASSED*",
+        "good.seq.yaml::fuel[[]rms_high=2[]] PASSED*",
+    ])
+    result.stdout.re_match_lines([r"tight\[rms_high=0\.001\]: fail",
+                                  r"  flow tracking error = 0\.\d+ PPH, limits x <= 0\.001: fail"])
+    assert "Traceback" not in result.stdout.str()
+    cases = {c.get("name"): c for c in ET.parse(pytester.path / "out.xml").getroot().iter("testcase")}
+    assert set(cases) == {"tight[rms_high=0.001]", "fuel[rms_high=1]", "fuel[rms_high=2]"}
+    props = {p.get("name"): p.get("value") or "" for p in cases["fuel[rms_high=2]"].iter("property")}
+    assert props["verdict"] == "pass" and props["flow tracking error"].endswith(" PPH [x <= 2] pass")
+    assert sorted(p.name for p in (pytester.path / "logs").iterdir()) == [
+        "fuel_rms_high=1.mcap", "fuel_rms_high=2.mcap", "tight_rms_high=0.001.mcap"]
+
+    result = pytester.runpytest("-k", "fuel and not 2 and not tight")
+    result.assert_outcomes(passed=1, deselected=2)
+
+
+def test_real_malformed_sequence_is_a_collection_error_naming_file_and_line(pytester: pytest.Pytester) -> None:
+    path = pytester.makefile(".seq.yaml", broken=f"rig: {EMFS}\nsteps:\n  - wiat: 1\n")
+    result = pytester.runpytest()
+    result.assert_outcomes(errors=1)
+    result.stdout.re_match_lines([rf"{path}:3:\d+: .*wiat.*"])
+    assert "Traceback" not in result.stdout.str()
