@@ -553,3 +553,26 @@ def _frames_for(bus: RigBus, seconds: float) -> list[can.Message]:
         if msg is not None:
             frames.append(msg)
     return frames
+
+
+# -- a test sequence against an ECU process ------------------------------------------------------
+def test_a_sequence_runs_as_plant_role_against_the_ecu_process(tmp_path: Path) -> None:
+    """HIL shape on real SocketCAN: the DECU as its own process on vcan0, the sequence's plant role
+    in `rig test --role plant`; the verdict is the one-process run's (PASS)."""
+    import xml.etree.ElementTree as ET
+
+    junit = tmp_path / "hil.xml"
+    config = wall_config(tmp_path)
+    ecu = start(rig_command(config, "ecu", 600, tmp_path / "ecu.mcap"), tmp_path / "ecu.out")
+    try:
+        wait_for_frames(ecu, ["DECU_FuelCmd"])
+        seq = ROOT / "sequences" / "emfs_fuel" / "feedback_loss.seq.yaml"
+        test = start([sys.executable, "-m", "rig", "test", str(seq), "--role", "plant", "--bus", BUS,
+                      "--clock", "wall", "--junit", str(junit), "-q"], tmp_path / "test.out")
+        out = finish(test, tmp_path / "test.out")
+        ecu.send_signal(signal.SIGINT)
+    finally:
+        finish(ecu, tmp_path / "ecu.out", 60)
+    assert test.returncode == 0, out[-3000:]
+    case = ET.parse(junit).getroot().find("testsuite/testcase")
+    assert case is not None and case.find("failure") is None and case.find("error") is None
