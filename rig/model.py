@@ -210,7 +210,7 @@ class Params(Mapping[str, Any]):
         return [(k, p.value, p.unit, p.source) for k, p in self._entries.items()]
 
 
-class _RigLoader(yaml.SafeLoader):
+class RigLoader(yaml.SafeLoader):
     """PyYAML's safe loader, stricter: a duplicate key, a recursive alias or aliases that expand
     the document by more than :data:`MAX_ALIAS_NODES` nodes are errors (with their line), found
     on the composed node graph before any Python object is built. ``1e3`` is a number, as in
@@ -300,7 +300,7 @@ class _RigLoader(yaml.SafeLoader):
             first[key] = key_node
 
 
-_RigLoader.add_implicit_resolver(
+RigLoader.add_implicit_resolver(
     "tag:yaml.org,2002:float", re.compile(r"^[-+]?[0-9][0-9_]*[eE][-+]?[0-9]+$"), list("-+0123456789")
 )
 
@@ -330,7 +330,7 @@ def read_yaml(path: str | Path, what: str, *, max_bytes: int = MAX_YAML_BYTES) -
             f"{p}: expected a {what} in UTF-8, but byte 0x{data[exc.start]:02X} at line {line} is not UTF-8."
         ) from None
     try:
-        return yaml.load(text, Loader=_RigLoader), text
+        return yaml.load(text, Loader=RigLoader), text
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1} column {mark.column + 1}" if mark is not None else ""

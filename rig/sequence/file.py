@@ -60,7 +60,7 @@ from rig.config import RigConfig, load_config
 from rig.errors import ConfigError, RigError
 from rig.faults import Fault, FaultHandle, Ramp, SetValue, make_fault
 from rig.loop import Rig
-from rig.model import MAX_YAML_BYTES, Overrides, _RigLoader
+from rig.model import MAX_YAML_BYTES, Overrides, RigLoader
 from rig.sequence.case import STATS_NAMES, Case
 from rig.sequence.errors import SequenceError, SourcePos
 from rig.sequence.expr import Expr, parse_expr
@@ -165,7 +165,7 @@ class _Reader:
     """Turns a composed YAML node graph into :class:`_Y` values: only plain YAML (mappings with
     string keys, lists, strings, numbers, true/false, null)."""
 
-    def __init__(self, file: str, text: str, loader: _RigLoader) -> None:
+    def __init__(self, file: str, text: str, loader: RigLoader) -> None:
         self.file = file
         self.lines = text.splitlines()
         self.loader = loader
@@ -233,7 +233,7 @@ def _read_yaml(path: Path) -> tuple[_Y, str]:
         col = exc.start - (data.rfind(b"\n", 0, exc.start) + 1) + 1
         raise SequenceError(SourcePos(file, line, col), f"expected UTF-8, but got byte "
                                                         f"0x{data[exc.start]:02X}.") from None
-    loader = _RigLoader(text)
+    loader = RigLoader(text)
     try:
         node = loader.get_single_node()
         if node is None:
