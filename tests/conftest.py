@@ -10,6 +10,9 @@ import uuid
 
 import pytest
 
+#: the malformed corpora are read by tests (test_bad_*.py, test_seq_file.py), never collected
+collect_ignore = ["bad_input"]
+
 
 def _vcan0_present() -> bool:
     return os.path.exists("/sys/class/net/vcan0")

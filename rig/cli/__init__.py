@@ -4,6 +4,7 @@
     rig dbc check FILE ...
     rig log info FILE
     rig log export FILE --format csv|candump|asc [-o OUT] [--message NAME ...]
+    rig test SEQ_OR_DIR... [--role R] [--bus B] [--clock virtual|wall] [--junit X.xml] [--report R.html] [--log-dir DIR] [-k EXPR] [--tag T] [-q]
     rig plot FILE [-o OUT.png] [--layout FILE|NAME] [--signal M.S ...] [--node n.port ...] [--from S] [--to S]
     rig --version
 
