@@ -558,7 +558,8 @@ def _frames_for(bus: RigBus, seconds: float) -> list[can.Message]:
 # -- a test sequence against an ECU process ------------------------------------------------------
 def test_a_sequence_runs_as_plant_role_against_the_ecu_process(tmp_path: Path) -> None:
     """HIL shape on real SocketCAN: the DECU as its own process on vcan0, the sequence's plant role
-    in `rig test --role plant`; the verdict is the one-process run's (PASS)."""
+    in `rig test --role plant`; the verdict is the one-process run's (PASS: the flow tracks the
+    DECU's demand across the two processes)."""
     import xml.etree.ElementTree as ET
 
     junit = tmp_path / "hil.xml"
@@ -566,7 +567,12 @@ def test_a_sequence_runs_as_plant_role_against_the_ecu_process(tmp_path: Path) -
     ecu = start(rig_command(config, "ecu", 600, tmp_path / "ecu.mcap"), tmp_path / "ecu.out")
     try:
         wait_for_frames(ecu, ["DECU_FuelCmd"])
-        seq = ROOT / "sequences" / "emfs_fuel" / "feedback_loss.seq.yaml"
+        # the shipped PLA-step sequence on this run's config (RX timeouts of RX_TIMEOUT_FACTOR
+        # cycles: the emulated VM's hiccups), one point of its grid
+        text = (ROOT / "sequences" / "emfs_fuel" / "pla_steps.seq.yaml").read_text()
+        text = text.replace("rig: ../../configs/emfs_fuel.yaml", f"rig: {config}").replace("[30, 60, 90]", "[30]")
+        seq = tmp_path / "pla_steps.seq.yaml"
+        seq.write_text(text)
         test = start([sys.executable, "-m", "rig", "test", str(seq), "--role", "plant", "--bus", BUS,
                       "--clock", "wall", "--junit", str(junit), "-q"], tmp_path / "test.out")
         out = finish(test, tmp_path / "test.out")
