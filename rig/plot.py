@@ -533,6 +533,25 @@ def _unit_label(unit: str) -> str:
     return unit if unit else "-"
 
 
+def _mark_steps(axes: Any, log_path: PathLike, start_ns: int, t_from: float | None, t_to: float | None) -> None:
+    """Dotted vertical lines at the start of each test step (``/test/steps``), numbered, failed
+    steps in red."""
+    steps: list[tuple[float, int, str]] = []
+    for _, log_ns, m in iter_messages(log_path, ["/test/steps"], problems=[]):
+        t = (int(m.get("t_start_ns", log_ns - start_ns)) if "t_start_ns" in m else log_ns - start_ns) / 1e9
+        if (t_from is None or t >= t_from) and (t_to is None or t <= t_to):
+            steps.append((t, int(m.get("index", len(steps))), str(m.get("verdict", ""))))
+    for ax in axes:
+        for t, _index, verdict in steps:
+            colour = "#c62828" if verdict in ("fail", "error") else "0.45"
+            ax.axvline(t, color=colour, linestyle=":", linewidth=0.9, zorder=0)
+    if steps:
+        top = axes[0]
+        for t, index, verdict in steps:
+            top.annotate(str(index), (t, 1.0), xycoords=("data", "axes fraction"), fontsize=7,
+                         color="#c62828" if verdict in ("fail", "error") else "0.35", ha="left", va="bottom")
+
+
 def _draw_panel(ax: Axes, panel: PanelResult, quantity: str, colors: Sequence[str]) -> None:
     axes_by_unit: dict[str, Axes] = {}
     handles: list[Any] = []
@@ -740,6 +759,8 @@ def build_plot(
     colors = [f"C{i}" for i in range(10)]
     for ax, (pr, quantity) in zip(axes, results, strict=True):
         _draw_panel(ax, pr, quantity, colors)
+    if "/test/steps" in present_topics:  # a test sequence ran: its step boundaries
+        _mark_steps(axes, log_path, info.start_ns, t_from, t_to)
     end_s = (info.end_ns - info.start_ns) / 1e9 if info.end_ns is not None else None
     lo_x = 0.0 if t_from is None else t_from
     hi_x = end_s if t_to is None else t_to

@@ -379,3 +379,19 @@ def test_layout_found_beside_the_config(tmp_path: Path, capsys: pytest.CaptureFi
     assert main(["plot", str(log_b)]) == 2
     line = one_error_line(capsys)
     assert "2 plot layouts list this config" in line and "mini.plot.yaml and " in line and "second.plot.yaml" in line
+
+
+def test_step_boundaries_of_a_test_sequence_are_marked(tmp_path: Path) -> None:
+    """A log of `rig test` carries /test/steps: the plot draws a dotted line at each step's start."""
+    from rig.cli import main as rig_main
+    from rig.log.reader import iter_messages
+    from rig.plot import build_plot
+
+    seq = Path(__file__).resolve().parents[1] / "sequences" / "emfs_fuel" / "feedback_loss.seq.yaml"
+    assert rig_main(["test", str(seq), "--log-dir", str(tmp_path), "-q"]) == 0
+    log = next(tmp_path.glob("*.mcap"))
+    starts = {round(m["t_start_ns"] / 1e9, 6) for _, _, m in iter_messages(log, ["/test/steps"])}
+    with build_plot(log, series=["EMFS_Fuel.FuelFlow"]) as plot:
+        ax = plot.figure.axes[0]
+        vertical = {round(line.get_xdata()[0], 6) for line in ax.lines if line.get_linestyle() == ":"}
+    assert len(starts) >= 5 and vertical == starts
