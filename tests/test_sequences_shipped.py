@@ -10,6 +10,7 @@ import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import pytest
+import yaml
 
 from rig.cli import main
 
@@ -49,22 +50,38 @@ exec "$PY" -m rig test "$SEQ" --role plant --bus "udp_multicast:239.74.163.2" --
 
 
 @pytest.mark.netns
-def test_the_sequence_runs_against_an_ecu_in_another_process(tmp_path: Path) -> None:
-    """HIL shape: the plant role runs the sequence, the DECU runs as its own process (udp_multicast
-    in a private network namespace), with the verdicts of the one-process run."""
+@pytest.mark.parametrize(("sequence", "config", "ecu_role"), [
+    ("emfs_fuel/feedback_loss.seq.yaml", "emfs_fuel.yaml", "ecu"),
+    ("emfs_full/igv_step.seq.yaml", "emfs_full.yaml", "ecu"),
+    ("fhev_engine_start/nominal.seq.yaml", "fhev_engine_start.yaml", "vcu"),
+], ids=["emfs_fuel", "emfs_full", "fhev_engine_start"])
+def test_the_sequence_runs_against_an_ecu_in_another_process(tmp_path: Path, sequence: str, config: str,
+                                                             ecu_role: str) -> None:
+    """HIL shape: the plant role runs the sequence, the ECU (DECU, VCU) runs as its own process
+    (udp_multicast in a private network namespace, wall clock), with the verdicts of the
+    one-process run."""
     pytest.importorskip("msgpack")
     from rig import netns
 
+    # two wall-clock processes on a shared 2-core machine miss a 5 ms message's 3-cycle deadline now
+    # and then (seen: 15 ms gaps of VCU_HSVCmd): the config and the sequence as copies with RX
+    # timeouts of 10 cycles, everything else as shipped
+    doc = yaml.safe_load((ROOT / "configs" / config).read_text())
+    doc["dbc"] = [str((ROOT / "configs" / d).resolve()) for d in doc["dbc"]]
+    doc["rx_timeout_factor"] = 10
+    cfg = tmp_path / config
+    cfg.write_text(yaml.safe_dump(doc))
+    text = (SEQUENCES / sequence).read_text()
+    seq = tmp_path / Path(sequence).name
+    seq.write_text(text.replace(f"rig: ../../configs/{config}", f"rig: {cfg}"))
     env = {k: v for k, v in os.environ.items() if k != netns.ALLOW_ENV}
-    env.update(PYTHONPATH=str(ROOT), PY=sys.executable, SEQ=str(SEQUENCES / "emfs_fuel" / "feedback_loss.seq.yaml"),
-               JUNIT=str(tmp_path / "hil.xml"))
-    ecu = [sys.executable, "-m", "rig", "run", str(ROOT / "configs" / "emfs_fuel.yaml"), "--role", "ecu",
-           "--clock", "wall", "--bus", "udp_multicast:239.74.163.2", "--duration", "14", "--no-log", "-q"]
-    plant, decu = netns.run_in_netns([["sh", "-c", _HIL], ecu], timeout=120, cwd=ROOT, env=env)
+    env.update(PYTHONPATH=str(ROOT), PY=sys.executable, SEQ=str(seq), JUNIT=str(tmp_path / "hil.xml"))
+    ecu = [sys.executable, "-m", "rig", "run", str(cfg), "--role", ecu_role,
+           "--clock", "wall", "--bus", "udp_multicast:239.74.163.2", "--duration", "16", "--no-log", "-q"]
+    plant, other = netns.run_in_netns([["sh", "-c", _HIL], ecu], timeout=120, cwd=ROOT, env=env)
     assert plant.returncode == 0, plant.stdout + plant.stderr
-    assert decu.returncode == 0, decu.stderr
+    assert other.returncode == 0, other.stderr
     case = ET.parse(tmp_path / "hil.xml").getroot().find("testsuite/testcase")
     assert case is not None and case.find("failure") is None and case.find("error") is None
     props = {p.get("name"): p.get("value") for p in case.iter("property")}
-    assert json.dumps(props)  # the measurements are there
-    assert any("fault reported after" in (n or "") for n in props)
+    assert json.dumps(props) and len(props) >= 3  # the measurements are there

@@ -6,7 +6,7 @@ tags: [fhev, engine_start, abort]
 preconditions:
   - {condition: "VCU_Status.$valid == 1 and HSV_ClutchFeedback.$valid == 1", timeout_s: 1}
 steps:
-  - wait_until: {condition: "vcu.start_phase == 2", timeout_s: 7}
+  - wait_until: {condition: 'VCU_Status.VCU_StartPhase == "Ph2_ClutchFill"', timeout_s: 7}
   - wait: 0.2
   - fault: {kind: corrupt_crc, message: HSV_ClutchFeedback, duration_s: 0.1}
   - wait_until: {condition: 'VCU_Status.VCU_AbortReason == "E2E_Error"', timeout_s: 0.1}
