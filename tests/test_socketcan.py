@@ -162,26 +162,17 @@ def node_values_at(path: Path, node: str, t_s: float, start_ns: int | None = Non
     return last
 
 
-def watch_for(messages: list[str]) -> RigBus:
-    """A bus that receives the frames of *messages*: open it before starting the process it
-    watches, so a starved test process (2 emulated CPUs, two rigs spinning) cannot miss them."""
-    db = load_dbc(DBC)
-    return open_bus(BUS, can_filters=filters_for((db.get_message_by_name(n).frame_id, False) for n in messages))
-
-
 def wait_for_frames(
-    proc: subprocess.Popen[bytes], messages: list[str], timeout: float = PROCESS_TIMEOUT_S,
-    watch: RigBus | None = None,
+    proc: subprocess.Popen[bytes], messages: list[str], timeout: float = PROCESS_TIMEOUT_S
 ) -> None:
-    """Return once a frame of each DBC message in *messages* was on vcan0 (while *proc* runs);
-    frames already queued on *watch* (opened before *proc* started) count."""
+    """Return once a frame of each DBC message in *messages* was on vcan0 (while *proc* runs)."""
     db = load_dbc(DBC)
     wanted = {db.get_message_by_name(name).frame_id: name for name in messages}
     seen: set[int] = set()
     deadline = time.monotonic() + timeout
-    with watch if watch is not None else watch_for(messages) as bus:
+    with open_bus(BUS, can_filters=filters_for((ident, False) for ident in wanted)) as watch:
         while seen != set(wanted):
-            msg = bus.recv(0.5)
+            msg = watch.recv(0.5)  # frames already queued count, even if the process ended since
             if msg is not None:
                 seen.add(msg.arbitration_id)
                 continue
@@ -512,10 +503,12 @@ def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
     ecu = start(rig_command(config, "ecu", 600, ecu_log), tmp_path / "ecu.out")
     try:
         wait_for_frames(ecu, ["DECU_FuelCmd"])
-        watch = watch_for(["EMFS_Fuel"])
         plant = start(rig_command(config, "plant", plant_s, plant_log), tmp_path / "plant.out")
         try:
-            wait_for_frames(plant, ["EMFS_Fuel"], watch=watch)
+            try:
+                wait_for_frames(plant, ["EMFS_Fuel"])
+            except AssertionError as exc:  # say what the plant printed
+                raise AssertionError(f"{exc}\n{(tmp_path / 'plant.out').read_text()[-3000:]}") from None
             time.sleep(2.0)  # the loop closed for a while
             assert plant.poll() is None and ecu.poll() is None
             kill_ns = time.time_ns()
