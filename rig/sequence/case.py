@@ -168,9 +168,7 @@ class Case:
                 def raw() -> float:
                     return float(getattr(stats, key))
             return self._counted(raw)
-        ref = name[len("node:"):] if name.startswith("node:") else name
-        getter = self.rig.view.ref(ref)
-        return lambda: float(getter())  # a str only for choice tables, which are numbers here
+        return value_getter(self.rig, name)
 
     def _counted(self, raw: Callable[[], float]) -> Callable[[], float]:
         """A run counter as the case sees it: counted from now, without what happens inside a
@@ -187,17 +185,7 @@ class Case:
         return count
 
     def _choices(self, name: str) -> Mapping[str, float] | None:
-        message, _, signal = name.partition(".")
-        dbm = self.rig.plan.db_messages.get(message)
-        if dbm is None or signal.startswith("$"):
-            return None
-        try:
-            sig = dbm.get_signal_by_name(signal)
-        except KeyError:
-            return None
-        if not sig.choices:
-            return None
-        return {str(v): float(k) for k, v in sig.choices.items()}
+        return signal_choices(self.rig, name)
 
     # ---------------------------------------------------------------------- the loop's side
     def _on_cycle(self, view: RigView) -> None:
@@ -582,6 +570,25 @@ class Case:
                                  tuple(self.steps), tuple(self.measurements), error)
         self.rig.test_record("case", self.record.to_json())
         return self.record
+
+
+def signal_choices(rig: Rig, name: str) -> Mapping[str, float] | None:
+    """The DBC value table of ``Message.Signal`` (choice name -> number), None if it has none."""
+    message, _, signal = name.partition(".")
+    dbm = rig.plan.db_messages.get(message)
+    if dbm is None or signal.startswith("$"):
+        return None
+    sig = next((s for s in dbm.signals if s.name == signal), None)
+    if sig is None or not sig.choices:
+        return None
+    return {str(v): float(k) for k, v in sig.choices.items()}
+
+
+def value_getter(rig: Rig, name: str) -> Callable[[], float]:
+    """The current value of ``Message.Signal`` / ``Message.$status`` / ``[node:]node.port`` as a
+    float (KeyError naming what is known when there is no such name)."""
+    getter = rig.view.ref(name.removeprefix("node:"))
+    return lambda: float(getter())  # choice signals decode to numbers
 
 
 class _Precondition(RigError):

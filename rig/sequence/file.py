@@ -61,7 +61,7 @@ from rig.errors import ConfigError, RigError
 from rig.faults import Fault, FaultHandle, Ramp, SetValue, make_fault
 from rig.loop import Rig
 from rig.model import MAX_YAML_BYTES, Overrides, RigLoader
-from rig.sequence.case import STATS_NAMES, Case
+from rig.sequence.case import STATS_NAMES, Case, signal_choices, value_getter
 from rig.sequence.errors import SequenceError, SourcePos
 from rig.sequence.expr import Expr, parse_expr
 from rig.sequence.measure import KINDS, Limits, MeasurementSpec, create
@@ -1150,25 +1150,13 @@ def _interpolate(times_ns: Sequence[int], values: Sequence[float], t_ns: int) ->
     return values[i - 1] + (values[i] - values[i - 1]) * (t_ns - t0) / (t1 - t0)
 
 
-def _choices(rig: Rig, name: str) -> Mapping[str, float] | None:
-    message, _, signal = name.partition(".")
-    dbm = rig.plan.db_messages.get(message)
-    if dbm is None or signal.startswith("$"):
-        return None
-    sig = next((s for s in dbm.signals if s.name == signal), None)
-    if sig is None or not sig.choices:
-        return None
-    return {str(v): float(k) for k, v in sig.choices.items()}
-
-
 def _resolve(rig: Rig) -> Callable[[str], Callable[[], float]]:
     def resolve(name: str) -> Callable[[], float]:
         if name.startswith("stats."):
             if name[len("stats."):] not in STATS_NAMES:
                 raise KeyError(f'unknown counter (counters: {", ".join("stats." + s for s in STATS_NAMES)})')
             return lambda: 0.0
-        getter = rig.view.ref(name.removeprefix("node:"))
-        return lambda: float(getter())
+        return value_getter(rig, name)
 
     return resolve
 
@@ -1183,7 +1171,7 @@ class _Binding:
     def check(self, body: CaseBody) -> None:
         for cond in body.conditions():
             try:
-                cond.expr.bind(self.resolve, lambda n: _choices(self.rig, n), self.rig.plan.period_ns)
+                cond.expr.bind(self.resolve, lambda n: signal_choices(self.rig, n), self.rig.plan.period_ns)
             except SequenceError as err:
                 raise cond.place(err) from None
         for s in body.all_steps():
@@ -1243,7 +1231,7 @@ class _Binding:
                                             f'(signals: {", ".join(s.name for s in dbm.signals)}).')
         for v in values:
             if isinstance(v, str):
-                table = _choices(self.rig, target.text) or {}
+                table = signal_choices(self.rig, target.text) or {}
                 if v not in table:
                     raise SequenceError(target.pos, f'{kind} "{target.text}": unknown value "{v}" '
                                                     f'(values: {", ".join(table) or "none: a number"}).')
