@@ -1019,10 +1019,14 @@ class Rig:
             values["$valid"] = 0.0
             # the sender's frame came when due, only bad: a reception (no timeout), an E2E/range
             # error, as AUTOSAR COM's deadline monitoring and the E2E check tell them apart
-            self._arrived(role, rx, t_rel, log_ns)
+            rx.last_ns = t_rel
+            if rx.timed_out:
+                self._timeout_ended(role, rx, log_ns)
             return
         values.update(decoded)
-        self._arrived(role, rx, t_rel, log_ns)
+        rx.last_ns = t_rel
+        if rx.timed_out:
+            self._timeout_ended(role, rx, log_ns)
         values["$valid"] = 1.0
         if not rx.local:
             for fsig in self._s_signals:
@@ -1043,16 +1047,14 @@ class Rig:
         self._limited(log_ns, "send_error", f"{role.name}/{message}", str(exc), stats.send_errors,
                       role=role.name, message=message)
 
-    def _arrived(self, role: _Role, rx: _Rx, t_rel: int, log_ns: int) -> None:
-        """A frame of ``rx`` arrived when due: its RX timeout starts again."""
-        rx.last_ns = t_rel
-        if rx.timed_out:
-            if not rx.observed:
-                self._event(log_ns, "timeout_end", f'{role.name}: message "{rx.msg.name}" received again',
-                            role=role.name, message=rx.msg.name)
-            role.timeouts_after_ns = -1  # re-arm its timeout
-            rx.timed_out = False
-            rx.values["$timeout"] = 0.0
+    def _timeout_ended(self, role: _Role, rx: _Rx, log_ns: int) -> None:
+        """A timed-out message arrived again: its RX timeout is armed again."""
+        if not rx.observed:
+            self._event(log_ns, "timeout_end", f'{role.name}: message "{rx.msg.name}" received again',
+                        role=role.name, message=rx.msg.name)
+        role.timeouts_after_ns = -1
+        rx.timed_out = False
+        rx.values["$timeout"] = 0.0
 
     def _limited(self, log_ns: int, kind: str, key: str, text: str, total: int, **fields: Any) -> None:
         """An event of a kind that can come in floods: the first 10 per key, then every 1000th."""

@@ -19,6 +19,7 @@ from typing import Any, ClassVar
 import can
 import pytest
 import yaml
+from emfs_config import emfs
 
 from rig.clock import VirtualClock
 from rig.config import parse_config
@@ -32,13 +33,6 @@ from rig.view import RigView
 ROOT = Path(__file__).resolve().parents[1]
 EMFS = ROOT / "configs" / "emfs_fuel.yaml"
 MS = 1_000_000
-
-
-def emfs(channel: str, **edits: Any) -> Any:
-    doc: dict[str, Any] = yaml.safe_load(EMFS.read_text())
-    doc["bus"] = f"local:{channel}"
-    doc.update(edits)
-    return parse_config(doc, EMFS, yaml.safe_dump(doc))
 
 
 def events(log: Path, kind: str) -> list[dict[str, Any]]:

@@ -16,11 +16,12 @@ from typing import Any
 import can
 import pytest
 import yaml
+from emfs_config import emfs
 
 from rig.binding import plan_run
 from rig.cli import main
 from rig.clock import VirtualClock
-from rig.config import load_config, parse_config
+from rig.config import load_config
 from rig.e2e import E2ETransmitter, e2e_spec
 from rig.errors import ConfigError, RunError
 from rig.log.reader import iter_frames, iter_messages, read_info, read_metadata
@@ -33,13 +34,6 @@ CONFIGS = sorted((ROOT / "configs").glob("*.yaml"))
 RIG_CONFIGS = [c for c in CONFIGS if not c.name.endswith(".plot.yaml")]
 EMFS = ROOT / "configs" / "emfs_fuel.yaml"
 MS = 1_000_000
-
-
-def emfs(channel: str, **edits: Any) -> Any:
-    doc: dict[str, Any] = yaml.safe_load(EMFS.read_text())
-    doc["bus"] = f"local:{channel}"
-    doc.update(edits)
-    return parse_config(doc, EMFS, yaml.safe_dump(doc))
 
 
 # ---------------------------------------------------------------------------------- plan

@@ -24,7 +24,7 @@ clears every fault, set and override it made, and records the case.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from types import TracebackType
@@ -35,7 +35,7 @@ from rig.faults import FaultHandle, Ramp, SetValue, make_fault
 from rig.loop import Rig
 from rig.sequence.errors import SequenceError, SourcePos
 from rig.sequence.expr import Evaluator, parse_expr
-from rig.sequence.measure import Limits, Measurement, MeasurementSpec, create
+from rig.sequence.measure import KINDS, Limits, Measurement, MeasurementSpec, create
 from rig.sequence.records import NO_STEP, CaseRecord, MeasurementRecord, StepRecord
 from rig.sequence.verdict import Verdict, combine
 from rig.view import RigView
@@ -392,62 +392,27 @@ class Case:
         next ``over_s`` [s] (0: at this instant, one sample), with limits. Inputs are expressions
         named after the kind's inputs (``value=``, ``actual=``/``reference=``, ``a=``/``b=``); the
         other keywords are the kind's parameters (``initial=``, ``final=``...)."""
-        where = pos or self.pos
-        spec = MeasurementSpec(name, kind, unit, Limits(low, high, equals, tolerance, pos=where), doc, pos=where)
-        from rig.sequence.measure import KINDS
-
-        cls = KINDS[kind]
-        missing = [i for i in cls.inputs if i not in inputs_and_params]
-        if missing:
-            raise SequenceError(where, f'measurement "{name}": Expected input "{missing[0]}" ({kind} takes '
-                                       f'{", ".join(cls.inputs)}), but it is missing.')
-        exprs = {i: str(inputs_and_params.pop(i)) for i in cls.inputs}
-        with self.step(f"measure {name}", "measure") as st:
-            m = create(kind, inputs_and_params, where)
-            evs = tuple(self.expr(exprs[i], where) for i in cls.inputs)
-            for ev in evs:
-                ev.step(self.rig.t_ns)
-            t0 = self.rig.t_ns
-            window = _Window(spec, m, evs, t0)
-            if over_s > 0:
-                self._windows.append(window)
-                try:
-                    self._run_for(over_s)
-                finally:
-                    self._windows.remove(window)
-            else:
-                m.update(t0, *(e.value for e in evs))
-            for ev in evs:
-                self._evaluators.remove(ev)
-            record = spec.judge(m.result(), t_start_ns=t0, t_end_ns=self.rig.t_ns, step=st.index, message=m.note())
-            st.measurements.append(record)
-            self._measured(record)
-            return record
+        if not (math.isfinite(over_s) and over_s >= 0):
+            raise SequenceError(pos or self.pos, f"measure: Expected over_s greater than or equal to 0, but got {over_s}.")
+        definition = {"name": name, "kind": kind, "unit": unit, "low": low, "high": high, "equals": equals,
+                      "tolerance": tolerance, "doc": doc, **inputs_and_params}
+        return self._take(f"measure {name}", over_s, [definition], pos or self.pos)[0]
 
     def measure_all(self, over_s: float, measurements: list[Mapping[str, Any]], *,
                     name: str = "", pos: SourcePos | None = None) -> list[MeasurementRecord]:
         """Several measurements over the same window of ``over_s`` [s] (one step): each mapping has
         the keywords of :meth:`measure` (``name``, ``kind``, limits, inputs, parameters)."""
-        from rig.sequence.measure import KINDS
-
         where = pos or self.pos
         if not (math.isfinite(over_s) and over_s > 0):
             raise SequenceError(where, f"measure: Expected over_s greater than 0, but got {over_s}.")
-        prepared: list[tuple[MeasurementSpec, Measurement, tuple[str, ...]]] = []
-        for spec_doc in measurements:
-            d = dict(spec_doc)
-            mname, kind = str(d.pop("name")), str(d.pop("kind"))
-            limits = Limits(d.pop("low", None), d.pop("high", None), d.pop("equals", None),
-                            d.pop("tolerance", 0.0), pos=where)
-            spec = MeasurementSpec(mname, kind, str(d.pop("unit", "")), limits, str(d.pop("doc", "")), pos=where)
-            cls = KINDS[kind]
-            missing = [i for i in cls.inputs if i not in d]
-            if missing:
-                raise SequenceError(where, f'measurement "{mname}": Expected input "{missing[0]}" ({kind} takes '
-                                           f'{", ".join(cls.inputs)}), but it is missing.')
-            exprs = tuple(str(d.pop(i)) for i in cls.inputs)
-            prepared.append((spec, create(kind, d, where), exprs))
-        label = name or "measure " + ", ".join(sp.name for sp, _, _ in prepared)
+        label = name or "measure " + ", ".join(str(d["name"]) for d in measurements)
+        return self._take(label, over_s, measurements, where)
+
+    def _take(self, label: str, over_s: float, definitions: Sequence[Mapping[str, Any]],
+              where: SourcePos) -> list[MeasurementRecord]:
+        """One step: the measurements open a window, are fed every cycle for ``over_s`` [s] (0: one
+        sample now) and are judged against their limits."""
+        prepared = [self._prepare(d, where) for d in definitions]  # malformed: no step, no record
         with self.step(label, "measure") as st:
             windows = []
             for spec, m, exprs in prepared:
@@ -455,22 +420,43 @@ class Case:
                 for ev in evs:
                     ev.step(self.rig.t_ns)
                 windows.append(_Window(spec, m, evs, self.rig.t_ns))
-            self._windows.extend(windows)
-            try:
-                self._run_for(over_s)
-            finally:
+            if over_s > 0:
+                self._windows.extend(windows)
+                try:
+                    self._run_for(over_s)
+                finally:
+                    for w in windows:
+                        self._windows.remove(w)
+            else:
                 for w in windows:
-                    self._windows.remove(w)
-                    for ev in w.inputs:
-                        self._evaluators.remove(ev)
+                    w.measurement.update(w.t_start_ns, *(e.value for e in w.inputs))
             records = []
             for w in windows:
+                for ev in w.inputs:
+                    self._evaluators.remove(ev)
                 record = w.spec.judge(w.measurement.result(), t_start_ns=w.t_start_ns, t_end_ns=self.rig.t_ns,
                                       step=st.index, message=w.measurement.note())
                 st.measurements.append(record)
                 self._measured(record)
                 records.append(record)
             return records
+
+    @staticmethod
+    def _prepare(definition: Mapping[str, Any], where: SourcePos) -> tuple[MeasurementSpec, Measurement, tuple[str, ...]]:
+        """A measurement's spec, its fresh state and the expressions of its inputs, from the keywords
+        of :meth:`measure` (a one-line SequenceError for a missing input or a wrong parameter)."""
+        d = dict(definition)
+        name, kind = str(d.pop("name")), str(d.pop("kind"))
+        limits = Limits(d.pop("low", None), d.pop("high", None), d.pop("equals", None), d.pop("tolerance", 0.0),
+                        pos=where)
+        spec = MeasurementSpec(name, kind, str(d.pop("unit", "")), limits, str(d.pop("doc", "")), pos=where)
+        cls = KINDS[kind]
+        missing = [i for i in cls.inputs if i not in d]
+        if missing:
+            raise SequenceError(where, f'measurement "{name}": Expected input "{missing[0]}" ({kind} takes '
+                                       f'{", ".join(cls.inputs)}), but it is missing.')
+        exprs = tuple(str(d.pop(i)) for i in cls.inputs)
+        return spec, create(kind, d, where), exprs
 
     def _measured(self, record: MeasurementRecord) -> None:
         self.measurements.append(record)
