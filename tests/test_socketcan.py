@@ -493,6 +493,7 @@ def test_cansend_frames_reach_the_rigs_nodes(can_utils: None, tmp_path: Path) ->
     assert ("timeout", "RIG_Operator") in kinds  # and the rig noticed when cansend stopped
 
 
+PLANT_PERIOD_US = 2000
 # -- a real ECU stand-in: killed mid-run -----------------------------------------------------------
 def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
     plant_s = 15.0  # long enough for a starved test process (emulated CPUs) to watch it run
@@ -500,6 +501,11 @@ def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
     db = load_dbc(DBC)
     fuel_cmd, fuel = db.get_message_by_name("DECU_FuelCmd"), db.get_message_by_name("EMFS_Fuel")
     config = wall_config(tmp_path)
+    # a 2 ms base period: under emulation (TCG) a 1 ms plant falls behind its schedule for good
+    # (0.8x real time) and, racing to catch up with the ECU, starves the test process of its CPU
+    doc = yaml.safe_load(config.read_text())
+    doc["period_us"] = PLANT_PERIOD_US
+    config.write_text(yaml.safe_dump(doc))
     ecu = start(rig_command(config, "ecu", 600, ecu_log), tmp_path / "ecu.out")
     try:
         wait_for_frames(ecu, ["DECU_FuelCmd"])
@@ -531,7 +537,7 @@ def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
     assert not [e for ns, e in events(plant_log) if e["kind"] == "timeout_end" and ns > kill_ns]
     stats = run_stats(plant_log)
     assert stats["timeouts"] >= 1 and stats["stopped_by"] == "duration"
-    assert stats["cycles"] == int(plant_s * 1000)  # its whole configured duration (1 ms period)
+    assert stats["cycles"] == int(plant_s * 1e6 / PLANT_PERIOD_US)  # its whole configured duration
     # EMFS_Fuel went on being sent until the end of the plant's run; the killed ECU's own log is
     # incomplete (no summary): not read
     last_tx = max(ns for _, ns, m in iter_messages(plant_log, ["/can/tx"]) if m["id"] == fuel.frame_id)
