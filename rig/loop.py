@@ -66,7 +66,7 @@ from rig.e2e import ACCEPTED, E2EReceiver, E2ESpec, E2EStatus, E2ETransmitter
 from rig.e2e_state import E2EState, E2EStateMachine
 from rig.errors import BusError, CodecError, ConfigError, LogError, RigError, RunError
 from rig.faults import Fault, FaultHandle, apply_counter, apply_frames, apply_values
-from rig.model import Model
+from rig.model import Model, ModelEvent
 from rig.realtime import RealtimeReport, RealtimeSession, RealtimeSettings
 from rig.replay.feed import Feed
 from rig.sinks import LOG_CHUNK_SIZE, McapSink, NodeInfo, PortInfo, RunInfo, Sink
@@ -636,6 +636,14 @@ class Rig:
                 handles.remove(h)
         return active
 
+    def _model_events(self, node: str, events: list[ModelEvent], log_ns: int) -> None:
+        """Log what a node's step reported (:class:`rig.model.ModelEvent`) and empty its list."""
+        for e in events:
+            fields = {**e.fields, "node": node, "what": e.kind, "t_model_s": e.t_s}
+            for ev in self._s_event:
+                ev(log_ns, "model", f"{node}: {e.text}", fields)
+        events.clear()
+
     def _event(self, log_ns: int, kind: str, text: str, **fields: Any) -> None:
         for ev in self._s_event:
             ev(log_ns, kind, text, fields)
@@ -809,6 +817,8 @@ class Rig:
                                     f'Expected signal "{sig}" value {"greater than or equal to " + str(lo) if not v >= lo else "less than or equal to " + str(hi)}, but got {v}.'
                                 )
                         dst[sig] = v
+                    if model.pending_events:
+                        self._model_events(node.name, model.pending_events, log_ns)
                     if s_node and node.log_every and (k // node.every) % node.log_every == 0:
                         values = {**mo, **model.states()}
                         for fn in s_node:

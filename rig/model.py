@@ -403,6 +403,21 @@ def split_component_overrides(params: Mapping[str, Any], components: tuple[str, 
     return out
 
 
+@dataclass(frozen=True)
+class ModelEvent:
+    """Something a model reports once, e.g. a mode transition or an abort, at model time ``t_s`` [s].
+
+    A model appends it to its ``pending_events``; the rig logs it on ``/rig/events`` (kind
+    ``model``, the node's name in front of ``text``) after the step and empties the list. Used
+    alone, a model's events stay in the list for the script to read.
+    """
+
+    t_s: float
+    kind: str  # a short tag, e.g. "mode"
+    text: str  # one line, e.g. "Start -> Accelerate (speed demand 30.0 km/h above speed 0.0 km/h)"
+    fields: Mapping[str, float | str]
+
+
 class Model:
     """Base of plant models and controllers.
 
@@ -410,6 +425,7 @@ class Model:
     ``PARAMS_FILE`` (their default parameter YAML beside the module), and
     implement :meth:`reset` and :meth:`step`. ``inputs``/``outputs`` are plain
     dicts of floats so the rig can copy values in and out without calls.
+    ``pending_events`` holds the :class:`ModelEvent` a step reported, until the rig logs them.
     """
 
     INPUTS: ClassVar[Mapping[str, Port]] = {}
@@ -420,6 +436,7 @@ class Model:
         self.params: Params = self.resolve_params(params)
         self.inputs: dict[str, float] = {k: p.default for k, p in self.INPUTS.items()}
         self.outputs: dict[str, float] = {k: p.default for k, p in self.OUTPUTS.items()}
+        self.pending_events: list[ModelEvent] = []
         self.reset()
 
     @classmethod
