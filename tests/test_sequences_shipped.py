@@ -49,12 +49,14 @@ exec "$PY" -m rig test "$SEQ" --role plant --bus "udp_multicast:239.74.163.2" --
 """
 
 
+# One rig is enough to show the HIL shape (each case is 17 s of wall time, the slowest of the suite,
+# and CI has a 20-minute budget): the FHEV VCU, the controller with the most messages and the
+# tightest deadlines (5 ms). The EMFS DECU as a process of its own is in tests/test_two_process.py,
+# every shipped sequence in one process in test_every_shipped_sequence_passes above.
 @pytest.mark.netns
 @pytest.mark.parametrize(("sequence", "config", "ecu_role"), [
-    ("emfs_fuel/feedback_loss.seq.yaml", "emfs_fuel.yaml", "ecu"),
-    ("emfs_full/igv_step.seq.yaml", "emfs_full.yaml", "ecu"),
     ("fhev_engine_start/nominal.seq.yaml", "fhev_engine_start.yaml", "vcu"),
-], ids=["emfs_fuel", "emfs_full", "fhev_engine_start"])
+], ids=["fhev_engine_start"])
 def test_the_sequence_runs_against_an_ecu_in_another_process(tmp_path: Path, sequence: str, config: str,
                                                              ecu_role: str) -> None:
     """HIL shape: the plant role runs the sequence, the ECU (DECU, VCU) runs as its own process
