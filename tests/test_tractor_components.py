@@ -35,7 +35,7 @@ RATIOS = {-1: 5.0, 0: 0.0, 1: 5.0, 2: 2.5, 3: 1.5, 4: 1.0, 5: 0.5}  # eq 3.7
 UP_KPH = {1: 10.0, 2: 25.0, 3: 35.0, 4: 45.0}  # eq 3.8 up threshold (5th: 75 is its maximum speed)
 DOWN_KPH = {2: 10.0, 3: 25.0, 4: 40.0, 5: 55.0}  # eq 3.8 down threshold, as printed
 BAND_KPH = 2.0  # transmission.yaml shift_hysteresis_kph
-FINAL_DRIVE = 8.8  # transmission.yaml final_drive_ratio
+FINAL_DRIVE = 5.9  # transmission.yaml final_drive_ratio
 
 
 # ---------------------------------------------------------------- motor/generator

@@ -15,11 +15,14 @@ full_load_speed_rpm:
     4) to a 2350 r/min high idle (chosen); 1900 r/min (chosen) carries the maximum power, 2100 r/min is
     Table I's rated speed"
 full_load_torque_nm:
-  value: [760.0, 950.0, 1150.0, 1350.0, 1500.0, 1525.374480896534, 1254.5956799729693, 640.0, 0.0]
+  value: [760.0, 950.0, 1150.0, 1500.0, 1500.0, 1525.374480896534, 1254.5956799729693, 640.0, 0.0]
   unit: "Nm"
   source: "1525.37 Nm at 1900 r/min = Table I maximum power 303.5 kW / w, which is section 4 b's maximum
     torque 1525 Nm (to 0.03 %); 1254.60 Nm at 2100 r/min = Table I rated power 275.9 kW / w; the others
-    chosen (lug-curve shape); linear interpolation, held below the first point, 0 past the last"
+    chosen (lug-curve shape); linear interpolation, held below the first point, 0 past the last. The
+    1200 r/min point (1500 Nm: the torque plateau from 1200 r/min of a turbo-diesel, was 1350) is chosen
+    for Table III: the thesis' drawbar pull at 7.81 km/h (97.2 kN tractive, the engine at 1220 r/min in
+    1st with the 5.9 final drive) needs the plateau there (tests/test_tractor_powertrain.py)"
 rated_speed_rpm:
   value: 2100.0
   unit: "r/min"

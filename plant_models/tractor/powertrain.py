@@ -210,15 +210,24 @@ def evaluate(t: float, xs: Any, ps: Any, ys: Any,
     ys[YS_P_EL] = ub[bat.U_POWER]
 
 
+@kernel(inline="always")
+def hold(xt: Any, gear_limit: float) -> None:  # pragma: no cover - compiled
+    """The range hold: no gear above ``gear_limit`` (>= 1; below 1 no hold)."""
+    lim = round(gear_limit)
+    if lim >= 1 and xt[tr.X_GEAR] > lim:
+        xt[tr.X_GEAR] = float(lim)
+
+
 @kernel
-def couple(t: float, dt: float, xs: Any, ps: Any, ys: Any,
+def couple(t: float, dt: float, gear_limit: float, xs: Any, ps: Any, ys: Any,
            xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
            uc: Any, pc: Any, yc: Any, xm: Any, um: Any, pm: Any, ym: Any,
            xg: Any, ug: Any, pg: Any, wg: Any, hg: float, yg: Any,
            xb: Any, ub: Any, pb: Any, wb: Any, hb: float, yb: Any,
            xt: Any, ut: Any, pt: Any, wt: Any, ht: float, yt: Any,
            xv: Any, uv: Any, pv: Any, wv: Any, hv: float, yv: Any) -> float:  # pragma: no cover - compiled
-    """Advance the coupled plant from t by dt [s] in coupling steps; outputs left in the y arrays."""
+    """Advance the coupled plant from t by dt [s] in coupling steps; outputs left in the y arrays.
+    ``gear_limit``: the highest gear the shift logic may engage (below 1: no hold)."""
     hc = ps[PS_HC]
     n_steps = max(1, round(dt / hc))
     nt = int(ps[PS_NT])
@@ -266,6 +275,7 @@ def couple(t: float, dt: float, xs: Any, ps: Any, ys: Any,
         ut[tr.U_VEHICLE_SPEED] = xv[veh.X_SPEED] * KMH
         if (k0 + k + 1) % nt == 0:
             tr.advance(t, xt, ut, pt, ht, 1, wt)
+            hold(xt, gear_limit)
         ys[YS_T_IN] = t_in
         ys[YS_J_IN] = j_tot
     evaluate(t, xs, ps, ys, xe, ue, pe, we, he, ye, uc, pc, yc, xm, um, pm, ym, xg, ug, pg, wg, hg, yg,
@@ -334,7 +344,7 @@ def publish(mg_mode: float, xs: Any, ys: Any, ye: Any, yc: Any, ym: Any, yg: Any
 
 
 N_OUTPUTS = 45  # len(Powertrain.OUTPUTS), what publish returns
-N_INPUTS = 12
+N_INPUTS = 13
 _F64: Any = types.float64
 _V, _W = _F64[::1], _F64[:, ::1]
 _FULL = (_V, _V, _V, _W, _F64, _V)  # x, u, p, w, h, y
@@ -346,7 +356,7 @@ PLANT_STEP_SIGNATURE: Any = cast(Any, types).UniTuple(_F64, N_OUTPUTS)(
 def _plant_step(t: float, dt: float, ice_enable: float, ice_throttle_pct: float, mg_mode: float,
                 mg_motor_torque_nm: float, mg_gen_torque_nm: float, tc_lockup: float, motor_clutch: float,
                 synchro_position: float, gear_selector: float, brake_pct: float, grade_deg: float,
-                drawbar_load_kn: float, xs: Any, ps: Any, ys: Any,
+                drawbar_load_kn: float, gear_limit: float, xs: Any, ps: Any, ys: Any,
                 xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
                 uc: Any, pc: Any, yc: Any, xm: Any, um: Any, pm: Any, ym: Any,
                 xg: Any, ug: Any, pg: Any, wg: Any, hg: float, yg: Any,
@@ -356,7 +366,7 @@ def _plant_step(t: float, dt: float, ice_enable: float, ice_throttle_pct: float,
     """One rig step of dt [s]: :func:`set_inputs`, :func:`couple`, :func:`publish` in one compiled call."""
     set_inputs(ue, uc, um, ug, ut, uv, ice_enable, ice_throttle_pct, mg_mode, mg_motor_torque_nm, mg_gen_torque_nm,
                tc_lockup, motor_clutch, synchro_position, gear_selector, brake_pct, grade_deg, drawbar_load_kn)
-    couple(t, dt, xs, ps, ys, xe, ue, pe, we, he, ye, uc, pc, yc, xm, um, pm, ym, xg, ug, pg, wg, hg, yg,
+    couple(t, dt, gear_limit, xs, ps, ys, xe, ue, pe, we, he, ye, uc, pc, yc, xm, um, pm, ym, xg, ug, pg, wg, hg, yg,
            xb, ub, pb, wb, hb, yb, xt, ut, pt, wt, ht, yt, xv, uv, pv, wv, hv, yv)
     return publish(mg_mode, xs, ys, ye, yc, ym, yg, yb, yt, yv, pb)
 
@@ -365,7 +375,7 @@ plant_step = SignedKernel(_plant_step, PLANT_STEP_SIGNATURE)
 
 
 @kernel
-def reset_outputs(xs: Any, ps: Any, ys: Any,
+def reset_outputs(gear_limit: float, xs: Any, ps: Any, ys: Any,
                   xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
                   uc: Any, pc: Any, yc: Any, xm: Any, um: Any, pm: Any, ym: Any,
                   xg: Any, ug: Any, pg: Any, wg: Any, hg: float, yg: Any,
@@ -375,6 +385,7 @@ def reset_outputs(xs: Any, ps: Any, ys: Any,
     engine's latch, and every output at that state."""
     ut[tr.U_VEHICLE_SPEED] = xv[veh.X_SPEED] * KMH
     tr.post_step(0.0, xt, ut, pt)
+    hold(xt, gear_limit)
     gear, n, locked = config(xt, uc, pt, pv)
     _, _, k = inertias(um, pe, pm, pg, ps)
     if n != 0.0:
@@ -414,6 +425,7 @@ class Powertrain(Model):
         "brake_pct": Port("%", 0.0, "Brake_Demand, 0..100 % of the maximum brake force"),
         "grade_deg": Port("deg", 0.0, "road slope, positive uphill (Veh_RoadGrade)"),
         "drawbar_load_kn": Port("kN", 0.0, "load car force on the drawbar (not on the bus: tests set it)"),
+        "gear_limit": Port("-", 0.0, "range hold: highest gear the shift logic may engage, 0 none (not on the bus)"),
     }
     OUTPUTS: ClassVar[dict[str, Port]] = {
         "ice_speed_rpm": Port("r/min", 0.0, "ICE_Speed (clamped 0..3000)"),
@@ -524,7 +536,7 @@ class Powertrain(Model):
                         self.xb, self.ub, pb, self.wb, c.battery.h, self.yb,
                         self.xt, self.ut, pt, self.wt, c.transmission.h, self.yt,
                         self.xv, self.uv, pv, self.wv, c.vehicle.h, self.yv)
-        reset_outputs(self.xs, self.ps, self.ys, self.xe, self.ue, self.pe, self.we, self.engine.h, self.ye,
+        reset_outputs(float(self.inputs["gear_limit"]), self.xs, self.ps, self.ys, self.xe, self.ue, self.pe, self.we, self.engine.h, self.ye,
                       self.uc, c.converter.p, self.yc, self.xm, self.um, c.mechanism.p, self.ym,
                       self.xg, self.ug, self.pg, self.wg, self.motor_generator.h, self.yg,
                       self.xb, self.ub, pb, self.yb, self.xt, self.ut, pt, self.yt, self.xv, self.uv, pv, self.yv)
@@ -540,7 +552,7 @@ class Powertrain(Model):
         return values
 
     def _set_inputs(self) -> None:
-        set_inputs(self.ue, self.uc, self.um, self.ug, self.ut, self.uv, *self._input_values())
+        set_inputs(self.ue, self.uc, self.um, self.ug, self.ut, self.uv, *self._input_values()[:-1])
 
     def _set_outputs(self, v: tuple[float, ...]) -> None:
         out = self.outputs

@@ -1,7 +1,7 @@
 # Parallel-hybrid tractor powertrain plant (seed 004 Fig 3.1): how the components are coupled. Each
 # component's own parameters are in engine.yaml, torque_converter.yaml, mechanism.yaml,
 # motor_generator.yaml, battery.yaml, transmission.yaml and vehicle.yaml; a rig config overrides them
-# with prefixed names (vehicle.mass_kg: 19958, transmission.final_drive_ratio: 8.8).
+# with prefixed names (vehicle.mass_kg: 19958, transmission.final_drive_ratio: 5.9).
 coupling_step_s:
   value: 1.0e-3
   unit: "s"

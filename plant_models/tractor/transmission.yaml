@@ -40,11 +40,13 @@ zero_throttle_upshift_fraction:
     in between; the thesis' source model (ref 8, the Simulink autotrans shift map) upshifts at
     zero throttle at 25-50 % of its full-throttle speeds, a heavy tractor later"
 final_drive_ratio:
-  value: 8.8
+  value: 5.9
   unit: "-"
-  source: "chosen (seed 004 prints none): engine at its rated 2100 r/min (Table I) at 45 km/h in 4th (Np
-    1.0) with the 0.5 m tyre (Table II), the engine-only top speed of section 6; gives 1822 / 2226
-    / 1532 r/min at the drawbar speeds 7.81 / 9.54 (1st) / 13.13 km/h (2nd) of Table III"
+  source: "chosen (seed 004 prints none) for Table III: at full power in 1st (engine 1220 / 1490 / 2050
+    r/min at 7.81 / 9.54 / 13.13 km/h, the motor adding its envelope torque, TC locked) the plant's drawbar
+    pull is 97.0 / 93.6 / 77.7 kN against the thesis' 93.3 / 91.6 / 79.5 (tests/test_tractor_powertrain.py);
+    it also lets the engine reach every up threshold of eq 3.8 below its 2350 r/min high idle (2nd at 25
+    km/h: 1957 r/min), which 8.8 (rated speed at 45 km/h in 4th) did not: 2nd topped out at 20 km/h"
 substep_s:
   value: 1.0e-2
   unit: "s"
