@@ -1,8 +1,10 @@
-"""Controller building blocks shared by the controllers: PI, slew limiter, alpha-beta tracker, 1-D table.
+"""Controller building blocks shared by the controllers: PI, slew limiter, low-pass, alpha-beta tracker,
+1-D table.
 
 Every block passes the caller's units through: with a signal in unit ``U`` and time in s, a PI's
 error is in ``U``, its gains in ``V/U`` and ``V/(U s)`` for an output in ``V``; a slew rate is in
-``U/s``; a tracker's rate in ``U/s``; a table maps the unit of its breakpoints to that of its values.
+``U/s``; a low-pass filter's time constant in s; a tracker's rate in ``U/s``; a table maps the unit
+of its breakpoints to that of its values.
 Each block is a small class with ``reset()`` and one method that returns its output.
 """
 
@@ -108,6 +110,38 @@ class SlewLimiter:
     def step(self, target: float, dt: float, lo: float = -math.inf, hi: float = math.inf) -> float:
         self.value = clamp(slew(self.value, target, self.rate, dt), lo, hi)
         return self.value
+
+
+class LowPass:
+    """First-order low-pass filter ``tau dy/dt = x - y``, discretised exactly for a held input.
+
+    Units: input ``x`` and output ``y`` in U, ``tau`` and ``dt`` in s. Each step moves ``y`` by
+    ``(1 - exp(-dt / tau)) (x - y)``, so the filter is the same at any step size; ``tau = 0`` passes
+    the input through. The first sample after construction or :meth:`reset` without a value sets
+    the output (no start-up transient from 0), as a sensor filter that starts on its first reading.
+    """
+
+    __slots__ = ("started", "tau", "y")
+
+    def __init__(self, tau: float) -> None:
+        if not tau >= 0.0:  # also rejects NaN
+            raise ConfigError(f"low-pass time constant must be greater than or equal to 0 s, but got {tau}.")
+        self.tau = tau
+        self.y = 0.0
+        self.started = False
+
+    def reset(self, value: float | None = None) -> None:
+        """Forget the past; with ``value`` the output starts there, else at the next sample."""
+        self.y = 0.0 if value is None else value
+        self.started = value is not None
+
+    def step(self, x: float, dt: float) -> float:
+        """Output after ``dt`` [s] with input ``x`` held over it."""
+        if not self.started or self.tau <= 0.0:
+            self.y, self.started = x, True
+            return self.y
+        self.y += (1.0 - math.exp(-dt / self.tau)) * (x - self.y)
+        return self.y
 
 
 class AlphaBetaTracker:

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from controllers.blocks import PI, AlphaBetaTracker, SlewLimiter, Table1D, clamp, interp
+from controllers.blocks import PI, AlphaBetaTracker, LowPass, SlewLimiter, Table1D, clamp, interp
 from controllers.decu.fuel_flow import FuelFlowController
 from rig.errors import ConfigError
 
@@ -89,6 +89,30 @@ def test_slew_limiter_range_and_reset() -> None:
     assert s.value == -3.0
     s.reset()
     assert s.value == 1.0
+
+
+# ---------------------------------------------------------------------------------- low-pass
+def test_low_pass_first_order_step_response_at_any_step_size() -> None:
+    # tau dy/dt = x - y from y(0) = 0 to a unit step: y(t) = 1 - exp(-t / tau), exactly, at 1 ms and 10 ms
+    for dt in (1e-3, 1e-2):
+        f = LowPass(0.2)
+        f.reset(0.0)
+        y = 0.0
+        for _ in range(round(0.2 / dt)):
+            y = f.step(1.0, dt)
+        assert y == pytest.approx(1.0 - math.exp(-1.0), rel=1e-9)
+
+
+def test_low_pass_starts_on_its_first_sample_and_tau_zero_passes_through() -> None:
+    f = LowPass(0.5)
+    assert f.step(30.0, 0.01) == 30.0  # no transient from 0 on the first reading
+    assert f.step(40.0, 0.01) == pytest.approx(30.0 + 10.0 * (1.0 - math.exp(-0.02)))
+    f.reset()
+    assert f.step(7.0, 0.01) == 7.0
+    g = LowPass(0.0)
+    assert g.step(3.0, 0.01) == 3.0 and g.step(-2.0, 0.01) == -2.0
+    with pytest.raises(ConfigError, match="time constant"):
+        LowPass(-1.0)
 
 
 # ---------------------------------------------------------------------------------- tracker
