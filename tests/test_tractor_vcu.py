@@ -321,7 +321,7 @@ def test_speed_pi_gains_and_low_pass() -> None:
 
 def test_motor_pi_in_the_100_per_6500_volt_domain() -> None:
     b = Bench()
-    demand = b.vcu.rotor_rpm_at(20.0, 1)  # 20 km/h in 1st: 4669 r/min at the rotor
+    demand = b.vcu.rotor_rpm_at(20.0, 1)  # 20 km/h in 1st: 3130 r/min at the rotor
     out = b.run(0.01, speed_demand_kmh=20.0, mg_speed_rpm=demand - 6.5)  # 6.5 r/min = 0.1 V
     e_v = 6.5 * 100.0 / 6500.0
     assert out["mg_motor_torque_nm"] == pytest.approx(
@@ -367,7 +367,7 @@ def test_charging_draws_at_most_20_percent_of_the_engine_power() -> None:
     for n_e in (1200.0, 1900.0):
         out = b.run(1.5, ice_speed_rpm=n_e, mg_speed_rpm=-4 * n_e - 4000.0, soc_pct=50.0)
         assert b.mode == CRUISE and out["charge_voltage_v"] == 100.0  # the controller asks 400 Nm
-        full_load_w = {1200.0: 1350.0, 1900.0: 1525.0}[n_e] * n_e * math.pi / 30.0
+        full_load_w = {1200.0: 1500.0, 1900.0: 1525.0}[n_e] * n_e * math.pi / 30.0
         gen_w = (
             out["mg_gen_torque_nm"] * 4.0 * n_e * math.pi / 30.0
         )  # rotor torque x rotor speed (gear A 1:4)
@@ -447,7 +447,7 @@ def test_implausible_ground_speed_jump() -> None:
 def test_implausible_motor_speed_against_ground_speed_through_the_gear() -> None:
     b = Bench()
     to_accelerate(b)
-    expected = b.vcu.rotor_rpm_at(30.0, 3)  # 2101 r/min in 3rd at 30 km/h
+    expected = b.vcu.rotor_rpm_at(30.0, 3)  # 1408 r/min in 3rd at 30 km/h
     b.run(0.5, mg_speed_rpm=expected * 1.1)  # within 200 r/min + 15 %
     assert b.mode == ACCELERATE
     b.run(0.2, mg_speed_rpm=expected * 2.0)  # a wrong gear or a slipping clutch: debounced 0.3 s

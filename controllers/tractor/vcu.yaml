@@ -173,7 +173,7 @@ engine_full_load_speed_rpm:
   unit: "r/min"
   source: "VCU estimate (engine data sheet, fig. 3.18 lug curve): speed breakpoints of the full-load torque ..."
 engine_full_load_torque_nm:
-  value: [760.0, 950.0, 1150.0, 1350.0, 1500.0, 1525.0, 1255.0, 640.0, 0.0]
+  value: [760.0, 950.0, 1150.0, 1500.0, 1500.0, 1525.0, 1255.0, 640.0, 0.0]
   unit: "Nm"
   source: "VCU estimate: full-load torque (1525 Nm maximum, sec. 4 b; 275.9 kW at 2100 r/min, Table I), the base of the 20 % charging cap"
 # --- driveline estimate (for the motor's speed demand and the speed plausibility) -----------------------
@@ -182,9 +182,9 @@ wheel_radius_m:
   unit: "m"
   source: "seed 004 Table II: tire radius 0.5 m"
 final_drive_ratio:
-  value: 8.8
+  value: 5.9
   unit: "-"
-  source: "VCU estimate (axle data sheet): final drive 8.8 (the thesis prints none)"
+  source: "VCU estimate (axle data sheet): final drive 5.9 (the thesis prints none; the rig's tractor has 5.9)"
 gear_ratios:
   value: [5.0, 0.0, 5.0, 2.5, 1.5, 1.0, 0.5]
   unit: "-"
