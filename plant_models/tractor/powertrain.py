@@ -63,7 +63,15 @@ from rig.model import Model, Params, Port, load_params, split_component_override
 RPM = 30.0 / math.pi  # r/min per rad/s
 KMH = 3.6  # km/h per m/s
 
-COMPONENTS = ("engine", "torque_converter", "mechanism", "motor_generator", "battery", "transmission", "vehicle")
+COMPONENTS = (
+    "engine",
+    "torque_converter",
+    "mechanism",
+    "motor_generator",
+    "battery",
+    "transmission",
+    "vehicle",
+)
 
 MG_OFF, MG_MOTOR, MG_GENERATOR, MG_FAULT = 0, 1, 2, 3  # MG_ModeRequest / MG_State
 
@@ -99,7 +107,9 @@ def config(xt: Any, uc: Any, pt: Any, pv: Any) -> tuple[float, float, bool]:  # 
 
 
 @kernel(inline="always")
-def inertias(um: Any, pe: Any, pm: Any, pg: Any, ps: Any) -> tuple[float, float, float]:  # pragma: no cover - compiled
+def inertias(
+    um: Any, pe: Any, pm: Any, pg: Any, ps: Any
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
     """(J on the crankshaft, J on the transmission input [kg m^2], k = w_e / w_in when locked)."""
     k = pm[mech.P_R_FI] / pm[mech.P_R_HD]  # w_H = r_FI w_in / r_HD, locked: w_e = w_H
     j_m = 1.0 / pg[mg.P_INV_J]
@@ -115,8 +125,9 @@ def inertias(um: Any, pe: Any, pm: Any, pg: Any, ps: Any) -> tuple[float, float,
 
 
 @kernel(inline="always")
-def merge(xs: Any, xv: Any, pv: Any, n: float, locked: bool, j_cr: float, j_in: float,
-          k: float) -> None:  # pragma: no cover - compiled
+def merge(
+    xs: Any, xv: Any, pv: Any, n: float, locked: bool, j_cr: float, j_in: float, k: float
+) -> None:  # pragma: no cover - compiled
     """Momentum-conserving speeds for the bodies the new constraints join; the loss summed [J]."""
     m = pv[veh.P_MASS]
     v, w_e, w_in = xv[veh.X_SPEED], xs[XS_WE], xs[XS_WIN]
@@ -143,11 +154,35 @@ def merge(xs: Any, xv: Any, pv: Any, n: float, locked: bool, j_cr: float, j_in: 
 
 
 @kernel(inline="always")
-def torques(t: float, xs: Any, ps: Any,
-            xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
-            uc: Any, pc: Any, yc: Any, xm: Any, um: Any, pm: Any, ym: Any,
-            xg: Any, ug: Any, pg: Any, wg: Any, hg: float, yg: Any,
-            xb: Any, ub: Any, pb: Any, yb: Any, advance: bool) -> None:  # pragma: no cover - compiled
+def torques(
+    t: float,
+    xs: Any,
+    ps: Any,
+    xe: Any,
+    ue: Any,
+    pe: Any,
+    we: Any,
+    he: float,
+    ye: Any,
+    uc: Any,
+    pc: Any,
+    yc: Any,
+    xm: Any,
+    um: Any,
+    pm: Any,
+    ym: Any,
+    xg: Any,
+    ug: Any,
+    pg: Any,
+    wg: Any,
+    hg: float,
+    yg: Any,
+    xb: Any,
+    ub: Any,
+    pb: Any,
+    yb: Any,
+    advance: bool,
+) -> None:  # pragma: no cover - compiled
     """Steps 1-3 at the present speeds: engine, machine (advanced over a coupling step when
     ``advance``), converter and mechanism; the battery's power demand set (not advanced)."""
     hc = ps[PS_HC]
@@ -186,16 +221,74 @@ def torques(t: float, xs: Any, ps: Any,
 
 
 @kernel
-def evaluate(t: float, xs: Any, ps: Any, ys: Any,
-             xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
-             uc: Any, pc: Any, yc: Any, xm: Any, um: Any, pm: Any, ym: Any,
-             xg: Any, ug: Any, pg: Any, wg: Any, hg: float, yg: Any,
-             xb: Any, ub: Any, pb: Any, yb: Any, xt: Any, ut: Any, pt: Any, yt: Any,
-             xv: Any, uv: Any, pv: Any, yv: Any) -> None:  # pragma: no cover - compiled
+def evaluate(
+    t: float,
+    xs: Any,
+    ps: Any,
+    ys: Any,
+    xe: Any,
+    ue: Any,
+    pe: Any,
+    we: Any,
+    he: float,
+    ye: Any,
+    uc: Any,
+    pc: Any,
+    yc: Any,
+    xm: Any,
+    um: Any,
+    pm: Any,
+    ym: Any,
+    xg: Any,
+    ug: Any,
+    pg: Any,
+    wg: Any,
+    hg: float,
+    yg: Any,
+    xb: Any,
+    ub: Any,
+    pb: Any,
+    yb: Any,
+    xt: Any,
+    ut: Any,
+    pt: Any,
+    yt: Any,
+    xv: Any,
+    uv: Any,
+    pv: Any,
+    yv: Any,
+) -> None:  # pragma: no cover - compiled
     """Every component's outputs at the present state (no advance), the own outputs in ys."""
     _, n, _ = config(xt, uc, pt, pv)
-    torques(t, xs, ps, xe, ue, pe, we, he, ye, uc, pc, yc, xm, um, pm, ym,
-            xg, ug, pg, wg, hg, yg, xb, ub, pb, yb, False)
+    torques(
+        t,
+        xs,
+        ps,
+        xe,
+        ue,
+        pe,
+        we,
+        he,
+        ye,
+        uc,
+        pc,
+        yc,
+        xm,
+        um,
+        pm,
+        ym,
+        xg,
+        ug,
+        pg,
+        wg,
+        hg,
+        yg,
+        xb,
+        ub,
+        pb,
+        yb,
+        False,
+    )
     bat.outputs(t, xb, ub, pb, yb)
     t_in = ym[mech.Y_INPUT_TORQUE]
     ut[tr.U_TURBINE_TORQUE] = t_in
@@ -219,13 +312,51 @@ def hold(xt: Any, gear_limit: float) -> None:  # pragma: no cover - compiled
 
 
 @kernel
-def couple(t: float, dt: float, gear_limit: float, xs: Any, ps: Any, ys: Any,
-           xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
-           uc: Any, pc: Any, yc: Any, xm: Any, um: Any, pm: Any, ym: Any,
-           xg: Any, ug: Any, pg: Any, wg: Any, hg: float, yg: Any,
-           xb: Any, ub: Any, pb: Any, wb: Any, hb: float, yb: Any,
-           xt: Any, ut: Any, pt: Any, wt: Any, ht: float, yt: Any,
-           xv: Any, uv: Any, pv: Any, wv: Any, hv: float, yv: Any) -> float:  # pragma: no cover - compiled
+def couple(
+    t: float,
+    dt: float,
+    gear_limit: float,
+    xs: Any,
+    ps: Any,
+    ys: Any,
+    xe: Any,
+    ue: Any,
+    pe: Any,
+    we: Any,
+    he: float,
+    ye: Any,
+    uc: Any,
+    pc: Any,
+    yc: Any,
+    xm: Any,
+    um: Any,
+    pm: Any,
+    ym: Any,
+    xg: Any,
+    ug: Any,
+    pg: Any,
+    wg: Any,
+    hg: float,
+    yg: Any,
+    xb: Any,
+    ub: Any,
+    pb: Any,
+    wb: Any,
+    hb: float,
+    yb: Any,
+    xt: Any,
+    ut: Any,
+    pt: Any,
+    wt: Any,
+    ht: float,
+    yt: Any,
+    xv: Any,
+    uv: Any,
+    pv: Any,
+    wv: Any,
+    hv: float,
+    yv: Any,
+) -> float:  # pragma: no cover - compiled
     """Advance the coupled plant from t by dt [s] in coupling steps; outputs left in the y arrays.
     ``gear_limit``: the highest gear the shift logic may engage (below 1: no hold)."""
     hc = ps[PS_HC]
@@ -242,8 +373,35 @@ def couple(t: float, dt: float, gear_limit: float, xs: Any, ps: Any, ys: Any,
             xs[XS_GEAR] = gear
             xs[XS_LOCKED] = 1.0 if locked else 0.0
         # 1-3. torques at the present speeds
-        torques(t, xs, ps, xe, ue, pe, we, he, ye, uc, pc, yc, xm, um, pm, ym,
-                xg, ug, pg, wg, hg, yg, xb, ub, pb, yb, True)
+        torques(
+            t,
+            xs,
+            ps,
+            xe,
+            ue,
+            pe,
+            we,
+            he,
+            ye,
+            uc,
+            pc,
+            yc,
+            xm,
+            um,
+            pm,
+            ym,
+            xg,
+            ug,
+            pg,
+            wg,
+            hg,
+            yg,
+            xb,
+            ub,
+            pb,
+            yb,
+            True,
+        )
         bat.advance(t, xb, ub, pb, hc, 1, wb)
         t_e = ye[eng.Y_TORQUE]
         t_gen = ym[mech.Y_ENGINE_LOAD]
@@ -258,7 +416,9 @@ def couple(t: float, dt: float, gear_limit: float, xs: Any, ps: Any, ys: Any,
             if locked:
                 xs[XS_WE] = kk * xs[XS_WIN]
             else:
-                xs[XS_WE] = max(xs[XS_WE] + hc * (t_e - yc[tc.Y_IMPELLER_TORQUE] - t_gen) / j_cr, 0.0)  # (3.1)
+                xs[XS_WE] = max(
+                    xs[XS_WE] + hc * (t_e - yc[tc.Y_IMPELLER_TORQUE] - t_gen) / j_cr, 0.0
+                )  # (3.1)
         else:
             uv[veh.U_AXLE_TORQUE] = 0.0
             uv[veh.U_REFLECTED_MASS] = 0.0
@@ -268,7 +428,9 @@ def couple(t: float, dt: float, gear_limit: float, xs: Any, ps: Any, ys: Any,
                 xs[XS_WIN] = w_in
                 xs[XS_WE] = kk * w_in
             else:
-                xs[XS_WE] = max(xs[XS_WE] + hc * (t_e - yc[tc.Y_IMPELLER_TORQUE] - t_gen) / j_cr, 0.0)  # (3.1)
+                xs[XS_WE] = max(
+                    xs[XS_WE] + hc * (t_e - yc[tc.Y_IMPELLER_TORQUE] - t_gen) / j_cr, 0.0
+                )  # (3.1)
                 xs[XS_WIN] = xs[XS_WIN] + hc * t_in / j_in
         t += hc
         # the shift logic every 10 ms, on the vehicle speed and the throttle demand
@@ -278,16 +440,67 @@ def couple(t: float, dt: float, gear_limit: float, xs: Any, ps: Any, ys: Any,
             hold(xt, gear_limit)
         ys[YS_T_IN] = t_in
         ys[YS_J_IN] = j_tot
-    evaluate(t, xs, ps, ys, xe, ue, pe, we, he, ye, uc, pc, yc, xm, um, pm, ym, xg, ug, pg, wg, hg, yg,
-             xb, ub, pb, yb, xt, ut, pt, yt, xv, uv, pv, yv)
+    evaluate(
+        t,
+        xs,
+        ps,
+        ys,
+        xe,
+        ue,
+        pe,
+        we,
+        he,
+        ye,
+        uc,
+        pc,
+        yc,
+        xm,
+        um,
+        pm,
+        ym,
+        xg,
+        ug,
+        pg,
+        wg,
+        hg,
+        yg,
+        xb,
+        ub,
+        pb,
+        yb,
+        xt,
+        ut,
+        pt,
+        yt,
+        xv,
+        uv,
+        pv,
+        yv,
+    )
     return t
 
 
 @kernel
-def set_inputs(ue: Any, uc: Any, um: Any, ug: Any, ut: Any, uv: Any, ice_enable: float, ice_throttle_pct: float,
-               mg_mode: float, mg_motor_torque_nm: float, mg_gen_torque_nm: float, tc_lockup: float,
-               motor_clutch: float, synchro_position: float, gear_selector: float, brake_pct: float,
-               grade_deg: float, drawbar_load_kn: float) -> None:  # pragma: no cover - compiled
+def set_inputs(
+    ue: Any,
+    uc: Any,
+    um: Any,
+    ug: Any,
+    ut: Any,
+    uv: Any,
+    ice_enable: float,
+    ice_throttle_pct: float,
+    mg_mode: float,
+    mg_motor_torque_nm: float,
+    mg_gen_torque_nm: float,
+    tc_lockup: float,
+    motor_clutch: float,
+    synchro_position: float,
+    gear_selector: float,
+    brake_pct: float,
+    grade_deg: float,
+    drawbar_load_kn: float,
+) -> None:  # pragma: no cover - compiled
     """The commands into the components' input vectors; the machine's demand by MG_ModeRequest."""
     ue[eng.U_ENABLE] = ice_enable
     ue[eng.U_THROTTLE] = ice_throttle_pct
@@ -315,8 +528,9 @@ def clamp(v: float, lo: float, hi: float) -> float:  # pragma: no cover - compil
 
 
 @kernel
-def publish(mg_mode: float, xs: Any, ys: Any, ye: Any, yc: Any, ym: Any, yg: Any, yb: Any, yt: Any, yv: Any,
-            pb: Any) -> tuple[float, ...]:  # pragma: no cover - compiled
+def publish(
+    mg_mode: float, xs: Any, ys: Any, ye: Any, yc: Any, ym: Any, yg: Any, yb: Any, yt: Any, yv: Any, pb: Any
+) -> tuple[float, ...]:  # pragma: no cover - compiled
     """The component output vectors -> the plant's outputs, in ``Powertrain.OUTPUTS`` order; the bus
     signals clamped to their DBC ranges."""
     mode = round(mg_mode)
@@ -324,22 +538,52 @@ def publish(mg_mode: float, xs: Any, ys: Any, ye: Any, yc: Any, ym: Any, yg: Any
     i = yb[bat.Y_CURRENT]
     w_m = ym[mech.Y_MOTOR_SPEED] / RPM
     return (
-        clamp(ye[eng.Y_SPEED], 0.0, 3000.0), clamp(ye[eng.Y_TORQUE], -500.0, 2500.0), state,
-        clamp(ym[mech.Y_MOTOR_SPEED], -12000.0, 12000.0), clamp(ys[YS_T_TX], -400.0, 400.0),
-        clamp(yg[mg.Y_TORQUE_AVAILABLE], 0.0, 400.0), clamp(yb[bat.Y_SOC_PCT], 0.0, 100.0),
-        clamp(yb[bat.Y_VOLTAGE], 0.0, 300.0), clamp(i, -1000.0, 1000.0), clamp(yc[tc.Y_SPEED_RATIO], 0.0, 2.0),
-        clamp(yt[tr.Y_GEAR], -1.0, 5.0), clamp(yv[veh.Y_SPEED_KMH], -40.0, 100.0),
+        clamp(ye[eng.Y_SPEED], 0.0, 3000.0),
+        clamp(ye[eng.Y_TORQUE], -500.0, 2500.0),
+        state,
+        clamp(ym[mech.Y_MOTOR_SPEED], -12000.0, 12000.0),
+        clamp(ys[YS_T_TX], -400.0, 400.0),
+        clamp(yg[mg.Y_TORQUE_AVAILABLE], 0.0, 400.0),
+        clamp(yb[bat.Y_SOC_PCT], 0.0, 100.0),
+        clamp(yb[bat.Y_VOLTAGE], 0.0, 300.0),
+        clamp(i, -1000.0, 1000.0),
+        clamp(yc[tc.Y_SPEED_RATIO], 0.0, 2.0),
+        clamp(yt[tr.Y_GEAR], -1.0, 5.0),
+        clamp(yv[veh.Y_SPEED_KMH], -40.0, 100.0),
         clamp(yv[veh.Y_DRAWBAR_PULL], -200.0, 200.0),
         # unclamped plant values (not on the bus)
-        ye[eng.Y_SPEED], ye[eng.Y_POWER] / 1000.0, ye[eng.Y_FULL_LOAD_TORQUE], ye[eng.Y_RUNNING],
-        ys[YS_T_TX] * w_m / 1000.0, ys[YS_P_EL] / 1000.0, ym[mech.Y_GEN_POWER] / 1000.0,
-        ym[mech.Y_GEN_POWER_LIMIT] / 1000.0, ym[mech.Y_GEN_TORQUE_LIMIT], yg[mg.Y_TORQUE],
-        yb[bat.Y_SOC_PCT], i, pb[bat.P_VOC] * i / 1000.0,
-        yc[tc.Y_IMPELLER_TORQUE], yc[tc.Y_TURBINE_TORQUE], yc[tc.Y_LOCKED], xs[XS_WIN] * RPM, ys[YS_T_IN],
-        ys[YS_T_AXLE], yv[veh.Y_SPEED_KMH], yv[veh.Y_WHEEL_SPEED], yv[veh.Y_ACCELERATION],
-        yv[veh.Y_TRACTION] / 1000.0, yv[veh.Y_ROLL] / 1000.0, yv[veh.Y_DRAG], yv[veh.Y_DAMP],
-        yv[veh.Y_GRAVITY] / 1000.0, yv[veh.Y_BRAKE] / 1000.0, yv[veh.Y_DRAWBAR_LOAD] / 1000.0,
-        yv[veh.Y_DRAWBAR_PULL], xs[XS_LOSS] / 1000.0, ys[YS_J_IN],
+        ye[eng.Y_SPEED],
+        ye[eng.Y_POWER] / 1000.0,
+        ye[eng.Y_FULL_LOAD_TORQUE],
+        ye[eng.Y_RUNNING],
+        ys[YS_T_TX] * w_m / 1000.0,
+        ys[YS_P_EL] / 1000.0,
+        ym[mech.Y_GEN_POWER] / 1000.0,
+        ym[mech.Y_GEN_POWER_LIMIT] / 1000.0,
+        ym[mech.Y_GEN_TORQUE_LIMIT],
+        yg[mg.Y_TORQUE],
+        yb[bat.Y_SOC_PCT],
+        i,
+        pb[bat.P_VOC] * i / 1000.0,
+        yc[tc.Y_IMPELLER_TORQUE],
+        yc[tc.Y_TURBINE_TORQUE],
+        yc[tc.Y_LOCKED],
+        xs[XS_WIN] * RPM,
+        ys[YS_T_IN],
+        ys[YS_T_AXLE],
+        yv[veh.Y_SPEED_KMH],
+        yv[veh.Y_WHEEL_SPEED],
+        yv[veh.Y_ACCELERATION],
+        yv[veh.Y_TRACTION] / 1000.0,
+        yv[veh.Y_ROLL] / 1000.0,
+        yv[veh.Y_DRAG],
+        yv[veh.Y_DAMP],
+        yv[veh.Y_GRAVITY] / 1000.0,
+        yv[veh.Y_BRAKE] / 1000.0,
+        yv[veh.Y_DRAWBAR_LOAD] / 1000.0,
+        yv[veh.Y_DRAWBAR_PULL],
+        xs[XS_LOSS] / 1000.0,
+        ys[YS_J_IN],
     )
 
 
@@ -349,25 +593,148 @@ _F64: Any = types.float64
 _V, _W = _F64[::1], _F64[:, ::1]
 _FULL = (_V, _V, _V, _W, _F64, _V)  # x, u, p, w, h, y
 PLANT_STEP_SIGNATURE: Any = cast(Any, types).UniTuple(_F64, N_OUTPUTS)(
-    *([_F64] * (2 + N_INPUTS)), _V, _V, _V,  # t, dt, inputs; xs, ps, ys
-    *_FULL, _V, _V, _V, _V, _V, _V, _V, *_FULL, *_FULL, *_FULL, *_FULL)
+    *([_F64] * (2 + N_INPUTS)),
+    _V,
+    _V,
+    _V,  # t, dt, inputs; xs, ps, ys
+    *_FULL,
+    _V,
+    _V,
+    _V,
+    _V,
+    _V,
+    _V,
+    _V,
+    *_FULL,
+    *_FULL,
+    *_FULL,
+    *_FULL,
+)
 
 
-def _plant_step(t: float, dt: float, ice_enable: float, ice_throttle_pct: float, mg_mode: float,
-                mg_motor_torque_nm: float, mg_gen_torque_nm: float, tc_lockup: float, motor_clutch: float,
-                synchro_position: float, gear_selector: float, brake_pct: float, grade_deg: float,
-                drawbar_load_kn: float, gear_limit: float, xs: Any, ps: Any, ys: Any,
-                xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
-                uc: Any, pc: Any, yc: Any, xm: Any, um: Any, pm: Any, ym: Any,
-                xg: Any, ug: Any, pg: Any, wg: Any, hg: float, yg: Any,
-                xb: Any, ub: Any, pb: Any, wb: Any, hb: float, yb: Any,
-                xt: Any, ut: Any, pt: Any, wt: Any, ht: float, yt: Any,
-                xv: Any, uv: Any, pv: Any, wv: Any, hv: float, yv: Any) -> tuple[float, ...]:  # pragma: no cover - compiled
+def _plant_step(
+    t: float,
+    dt: float,
+    ice_enable: float,
+    ice_throttle_pct: float,
+    mg_mode: float,
+    mg_motor_torque_nm: float,
+    mg_gen_torque_nm: float,
+    tc_lockup: float,
+    motor_clutch: float,
+    synchro_position: float,
+    gear_selector: float,
+    brake_pct: float,
+    grade_deg: float,
+    drawbar_load_kn: float,
+    gear_limit: float,
+    xs: Any,
+    ps: Any,
+    ys: Any,
+    xe: Any,
+    ue: Any,
+    pe: Any,
+    we: Any,
+    he: float,
+    ye: Any,
+    uc: Any,
+    pc: Any,
+    yc: Any,
+    xm: Any,
+    um: Any,
+    pm: Any,
+    ym: Any,
+    xg: Any,
+    ug: Any,
+    pg: Any,
+    wg: Any,
+    hg: float,
+    yg: Any,
+    xb: Any,
+    ub: Any,
+    pb: Any,
+    wb: Any,
+    hb: float,
+    yb: Any,
+    xt: Any,
+    ut: Any,
+    pt: Any,
+    wt: Any,
+    ht: float,
+    yt: Any,
+    xv: Any,
+    uv: Any,
+    pv: Any,
+    wv: Any,
+    hv: float,
+    yv: Any,
+) -> tuple[float, ...]:  # pragma: no cover - compiled
     """One rig step of dt [s]: :func:`set_inputs`, :func:`couple`, :func:`publish` in one compiled call."""
-    set_inputs(ue, uc, um, ug, ut, uv, ice_enable, ice_throttle_pct, mg_mode, mg_motor_torque_nm, mg_gen_torque_nm,
-               tc_lockup, motor_clutch, synchro_position, gear_selector, brake_pct, grade_deg, drawbar_load_kn)
-    couple(t, dt, gear_limit, xs, ps, ys, xe, ue, pe, we, he, ye, uc, pc, yc, xm, um, pm, ym, xg, ug, pg, wg, hg, yg,
-           xb, ub, pb, wb, hb, yb, xt, ut, pt, wt, ht, yt, xv, uv, pv, wv, hv, yv)
+    set_inputs(
+        ue,
+        uc,
+        um,
+        ug,
+        ut,
+        uv,
+        ice_enable,
+        ice_throttle_pct,
+        mg_mode,
+        mg_motor_torque_nm,
+        mg_gen_torque_nm,
+        tc_lockup,
+        motor_clutch,
+        synchro_position,
+        gear_selector,
+        brake_pct,
+        grade_deg,
+        drawbar_load_kn,
+    )
+    couple(
+        t,
+        dt,
+        gear_limit,
+        xs,
+        ps,
+        ys,
+        xe,
+        ue,
+        pe,
+        we,
+        he,
+        ye,
+        uc,
+        pc,
+        yc,
+        xm,
+        um,
+        pm,
+        ym,
+        xg,
+        ug,
+        pg,
+        wg,
+        hg,
+        yg,
+        xb,
+        ub,
+        pb,
+        wb,
+        hb,
+        yb,
+        xt,
+        ut,
+        pt,
+        wt,
+        ht,
+        yt,
+        xv,
+        uv,
+        pv,
+        wv,
+        hv,
+        yv,
+    )
     return publish(mg_mode, xs, ys, ye, yc, ym, yg, yb, yt, yv, pb)
 
 
@@ -375,12 +742,43 @@ plant_step = SignedKernel(_plant_step, PLANT_STEP_SIGNATURE)
 
 
 @kernel
-def reset_outputs(gear_limit: float, xs: Any, ps: Any, ys: Any,
-                  xe: Any, ue: Any, pe: Any, we: Any, he: float, ye: Any,
-                  uc: Any, pc: Any, yc: Any, xm: Any, um: Any, pm: Any, ym: Any,
-                  xg: Any, ug: Any, pg: Any, wg: Any, hg: float, yg: Any,
-                  xb: Any, ub: Any, pb: Any, yb: Any, xt: Any, ut: Any, pt: Any, yt: Any,
-                  xv: Any, uv: Any, pv: Any, yv: Any) -> None:  # pragma: no cover - compiled
+def reset_outputs(
+    gear_limit: float,
+    xs: Any,
+    ps: Any,
+    ys: Any,
+    xe: Any,
+    ue: Any,
+    pe: Any,
+    we: Any,
+    he: float,
+    ye: Any,
+    uc: Any,
+    pc: Any,
+    yc: Any,
+    xm: Any,
+    um: Any,
+    pm: Any,
+    ym: Any,
+    xg: Any,
+    ug: Any,
+    pg: Any,
+    wg: Any,
+    hg: float,
+    yg: Any,
+    xb: Any,
+    ub: Any,
+    pb: Any,
+    yb: Any,
+    xt: Any,
+    ut: Any,
+    pt: Any,
+    yt: Any,
+    xv: Any,
+    uv: Any,
+    pv: Any,
+    yv: Any,
+) -> None:  # pragma: no cover - compiled
     """At reset: the gear for the inputs, the shafts on the vehicle where the constraints say, the
     engine's latch, and every output at that state."""
     ut[tr.U_VEHICLE_SPEED] = xv[veh.X_SPEED] * KMH
@@ -399,8 +797,43 @@ def reset_outputs(gear_limit: float, xs: Any, ps: Any, ys: Any,
     xs[XS_LOCKED] = 1.0 if locked else 0.0
     ue[eng.U_SPEED] = xs[XS_WE] * RPM
     eng.post_step(0.0, xe, ue, pe)
-    evaluate(0.0, xs, ps, ys, xe, ue, pe, we, he, ye, uc, pc, yc, xm, um, pm, ym, xg, ug, pg, wg, hg, yg,
-             xb, ub, pb, yb, xt, ut, pt, yt, xv, uv, pv, yv)
+    evaluate(
+        0.0,
+        xs,
+        ps,
+        ys,
+        xe,
+        ue,
+        pe,
+        we,
+        he,
+        ye,
+        uc,
+        pc,
+        yc,
+        xm,
+        um,
+        pm,
+        ym,
+        xg,
+        ug,
+        pg,
+        wg,
+        hg,
+        yg,
+        xb,
+        ub,
+        pb,
+        yb,
+        xt,
+        ut,
+        pt,
+        yt,
+        xv,
+        uv,
+        pv,
+        yv,
+    )
 
 
 def split_overrides(params: Mapping[str, Any], origin: str) -> dict[str, dict[str, Any]]:
@@ -413,19 +846,25 @@ class Powertrain(Model):
     module docstring)."""
 
     INPUTS: ClassVar[dict[str, Port]] = {
-        "ice_enable": Port("0/1", 0.0, "ICE_Enable: 1 fuels the engine (fires at 600 r/min), 0 cuts the fuel"),
+        "ice_enable": Port(
+            "0/1", 0.0, "ICE_Enable: 1 fuels the engine (fires at 600 r/min), 0 cuts the fuel"
+        ),
         "ice_throttle_pct": Port("%", 0.0, "ICE_ThrottleDemand, 0..100 (also the shift logic's throttle)"),
         "mg_mode": Port("-", 0.0, "MG_ModeRequest: 0 Off, 1 Motor, 2 Generator"),
         "mg_motor_torque_nm": Port("Nm", 0.0, "MG_MotorTorqueDemand, rotor frame (applied in Motor)"),
         "mg_gen_torque_nm": Port("Nm", 0.0, "MG_GenTorqueDemand, rotor frame (applied in Generator)"),
         "tc_lockup": Port("0/1", 0.0, "TC_LockupRequest: 1 locks the converter 1:1"),
         "motor_clutch": Port("0/1", 0.0, "MotorClutch_Request: 1 couples the machine to synchroniser B"),
-        "synchro_position": Port("-", 0.0, "Synchro_PositionRequest: 0 Neutral, 1 Motor (C), 2 Generator (A)"),
+        "synchro_position": Port(
+            "-", 0.0, "Synchro_PositionRequest: 0 Neutral, 1 Motor (C), 2 Generator (A)"
+        ),
         "gear_selector": Port("-", 0.0, "Trans_GearRequest: -1 Reverse, 0 Neutral, 1 Drive"),
         "brake_pct": Port("%", 0.0, "Brake_Demand, 0..100 % of the maximum brake force"),
         "grade_deg": Port("deg", 0.0, "road slope, positive uphill (Veh_RoadGrade)"),
         "drawbar_load_kn": Port("kN", 0.0, "load car force on the drawbar (not on the bus: tests set it)"),
-        "gear_limit": Port("-", 0.0, "range hold: highest gear the shift logic may engage, 0 none (not on the bus)"),
+        "gear_limit": Port(
+            "-", 0.0, "range hold: highest gear the shift logic may engage, 0 none (not on the bus)"
+        ),
     }
     OUTPUTS: ClassVar[dict[str, Port]] = {
         "ice_speed_rpm": Port("r/min", 0.0, "ICE_Speed (clamped 0..3000)"),
@@ -472,13 +911,18 @@ class Powertrain(Model):
         "drawbar_load_force_kn": Port("kN", 0.0, "drawbar load applied, signed against the motion"),
         "drawbar_pull_kn": Port("kN", 0.0, "DP, unclamped"),
         "lockup_loss_kj": Port("kJ", 0.0, "energy the lock-up engagements and shifts dissipated, summed"),
-        "input_inertia_kgm2": Port("kg m^2", 0.0, "inertia on the transmission input (with the crank if locked)"),
+        "input_inertia_kgm2": Port(
+            "kg m^2", 0.0, "inertia on the transmission input (with the crank if locked)"
+        ),
     }
     PARAMS_FILE: ClassVar[Path | None] = Path(__file__).with_name("powertrain.yaml")
 
     def __init__(self, params: Params | Mapping[str, Any] | str | Path | None = None) -> None:
-        overrides = (split_overrides(params, "Powertrain")
-                     if isinstance(params, Mapping) and not isinstance(params, Params) else None)
+        overrides = (
+            split_overrides(params, "Powertrain")
+            if isinstance(params, Mapping) and not isinstance(params, Params)
+            else None
+        )
         own: Params | Mapping[str, Any] | str | Path | None = overrides["self"] if overrides else params
         resolved = self.resolve_params(own)
         sub = overrides or {c: {} for c in COMPONENTS}
@@ -494,7 +938,9 @@ class Powertrain(Model):
         self.vehicle = veh.Vehicle(sub["vehicle"] or None)
         for name, h in (("motor_generator", self.motor_generator.h), ("vehicle", self.vehicle.h)):
             if h > hc * (1 + 1e-9):
-                raise ConfigError(f"{resolved.origin}: {name} substep {h:g} s must not exceed the coupling step {hc:g} s.")
+                raise ConfigError(
+                    f"{resolved.origin}: {name} substep {h:g} s must not exceed the coupling step {hc:g} s."
+                )
         nt = self.transmission.h / hc
         if nt < 1 - 1e-9 or abs(nt - round(nt)) > 1e-9:
             raise ConfigError(
@@ -518,30 +964,136 @@ class Powertrain(Model):
         self.xs = np.zeros(NXS)
         self.ys = np.zeros(NYS)
         self.xs[XS_WE] = self.pe[eng.P_W0]
-        self.xe, self.ue, self.ye, self.we = eng.initial_state(self.pe), np.zeros(eng.NU), np.zeros(eng.NY), workspace(eng.NX)
+        self.xe, self.ue, self.ye, self.we = (
+            eng.initial_state(self.pe),
+            np.zeros(eng.NU),
+            np.zeros(eng.NY),
+            workspace(eng.NX),
+        )
         self.xm = np.zeros(0)
         self.uc, self.yc = np.zeros(tc.NU), np.zeros(tc.NY)
         self.um, self.ym = np.zeros(mech.NU), np.zeros(mech.NY)
-        self.xg, self.ug, self.yg, self.wg = mg.initial_state(self.pg), np.zeros(mg.NU), np.zeros(mg.NY), workspace(mg.NX)
+        self.xg, self.ug, self.yg, self.wg = (
+            mg.initial_state(self.pg),
+            np.zeros(mg.NU),
+            np.zeros(mg.NY),
+            workspace(mg.NX),
+        )
         pb, pt, pv = c.battery.p, c.transmission.p, c.vehicle.p
-        self.xb, self.ub, self.yb, self.wb = bat.initial_state(pb), np.zeros(bat.NU), np.zeros(bat.NY), workspace(bat.NX)
-        self.xt, self.ut, self.yt, self.wt = tr.initial_state(pt), np.zeros(tr.NU), np.zeros(tr.NY), workspace(tr.NX)
-        self.xv, self.uv, self.yv, self.wv = veh.initial_state(pv), np.zeros(veh.NU), np.zeros(veh.NY), workspace(veh.NX)
+        self.xb, self.ub, self.yb, self.wb = (
+            bat.initial_state(pb),
+            np.zeros(bat.NU),
+            np.zeros(bat.NY),
+            workspace(bat.NX),
+        )
+        self.xt, self.ut, self.yt, self.wt = (
+            tr.initial_state(pt),
+            np.zeros(tr.NU),
+            np.zeros(tr.NY),
+            workspace(tr.NX),
+        )
+        self.xv, self.uv, self.yv, self.wv = (
+            veh.initial_state(pv),
+            np.zeros(veh.NU),
+            np.zeros(veh.NY),
+            workspace(veh.NX),
+        )
         self._set_inputs()
         self._step: Any = plant_step.get()
-        self._arrays = (self.xs, self.ps, self.ys,
-                        self.xe, self.ue, self.pe, self.we, self.engine.h, self.ye,
-                        self.uc, c.converter.p, self.yc, self.xm, self.um, c.mechanism.p, self.ym,
-                        self.xg, self.ug, self.pg, self.wg, self.motor_generator.h, self.yg,
-                        self.xb, self.ub, pb, self.wb, c.battery.h, self.yb,
-                        self.xt, self.ut, pt, self.wt, c.transmission.h, self.yt,
-                        self.xv, self.uv, pv, self.wv, c.vehicle.h, self.yv)
-        reset_outputs(float(self.inputs["gear_limit"]), self.xs, self.ps, self.ys, self.xe, self.ue, self.pe, self.we, self.engine.h, self.ye,
-                      self.uc, c.converter.p, self.yc, self.xm, self.um, c.mechanism.p, self.ym,
-                      self.xg, self.ug, self.pg, self.wg, self.motor_generator.h, self.yg,
-                      self.xb, self.ub, pb, self.yb, self.xt, self.ut, pt, self.yt, self.xv, self.uv, pv, self.yv)
-        self._set_outputs(publish(float(self.inputs["mg_mode"]), self.xs, self.ys, self.ye, self.yc, self.ym,
-                                  self.yg, self.yb, self.yt, self.yv, pb))
+        self._arrays = (
+            self.xs,
+            self.ps,
+            self.ys,
+            self.xe,
+            self.ue,
+            self.pe,
+            self.we,
+            self.engine.h,
+            self.ye,
+            self.uc,
+            c.converter.p,
+            self.yc,
+            self.xm,
+            self.um,
+            c.mechanism.p,
+            self.ym,
+            self.xg,
+            self.ug,
+            self.pg,
+            self.wg,
+            self.motor_generator.h,
+            self.yg,
+            self.xb,
+            self.ub,
+            pb,
+            self.wb,
+            c.battery.h,
+            self.yb,
+            self.xt,
+            self.ut,
+            pt,
+            self.wt,
+            c.transmission.h,
+            self.yt,
+            self.xv,
+            self.uv,
+            pv,
+            self.wv,
+            c.vehicle.h,
+            self.yv,
+        )
+        reset_outputs(
+            float(self.inputs["gear_limit"]),
+            self.xs,
+            self.ps,
+            self.ys,
+            self.xe,
+            self.ue,
+            self.pe,
+            self.we,
+            self.engine.h,
+            self.ye,
+            self.uc,
+            c.converter.p,
+            self.yc,
+            self.xm,
+            self.um,
+            c.mechanism.p,
+            self.ym,
+            self.xg,
+            self.ug,
+            self.pg,
+            self.wg,
+            self.motor_generator.h,
+            self.yg,
+            self.xb,
+            self.ub,
+            pb,
+            self.yb,
+            self.xt,
+            self.ut,
+            pt,
+            self.yt,
+            self.xv,
+            self.uv,
+            pv,
+            self.yv,
+        )
+        self._set_outputs(
+            publish(
+                float(self.inputs["mg_mode"]),
+                self.xs,
+                self.ys,
+                self.ye,
+                self.yc,
+                self.ym,
+                self.yg,
+                self.yb,
+                self.yt,
+                self.yv,
+                pb,
+            )
+        )
 
     def _input_values(self) -> tuple[float, ...]:
         u = self.inputs

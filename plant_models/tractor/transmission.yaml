@@ -44,7 +44,7 @@ final_drive_ratio:
   unit: "-"
   source: "chosen (seed 004 prints none) for Table III: at full power in 1st (engine 1220 / 1490 / 2050
     r/min at 7.81 / 9.54 / 13.13 km/h, the motor adding its envelope torque, TC locked) the plant's drawbar
-    pull is 97.0 / 93.6 / 77.7 kN against the thesis' 93.3 / 91.6 / 79.5 (tests/test_tractor_powertrain.py);
+    pull is 96.7 / 93.6 / 77.7 kN against the thesis' 93.3 / 91.6 / 79.5 (tests/test_tractor_powertrain.py);
     it also lets the engine reach every up threshold of eq 3.8 below its 2350 r/min high idle (2nd at 25
     km/h: 1957 r/min), which 8.8 (rated speed at 45 km/h in 4th) did not: 2nd topped out at 20 km/h"
 substep_s:
