@@ -294,14 +294,16 @@ def test_power_split_engine_share_and_motor_share_in_accelerate() -> None:
     assert out["mg_motor_torque_nm"] == pytest.approx(
         0.2 * total
     )  # the motor's 20 %: the engine ~80 % (sec. 4 b)
-    assert out["ice_speed_demand_rpm"] == pytest.approx(2100.0)  # the engine's share at full: rated speed
-    out = b.run(0.5, speed_demand_kmh=30.12)  # a small error: a ~ 0.26, the engine share ~0.88
+    assert out["ice_speed_demand_rpm"] == pytest.approx(1900.0)  # the engine's share at full: the table's top
+    out = b.run(0.5, speed_demand_kmh=30.45)  # a small error: a ~ 0.28, the engine share ~0.87
     a = out["accel_demand"]
     assert 0.2 < a < 0.5
     share = split.lookup(a)
     assert 0.8 < share < 0.9
     assert out["mg_motor_torque_nm"] == pytest.approx((1.0 - share) * a * total, rel=1e-6)
-    assert out["ice_speed_demand_rpm"] == pytest.approx(800.0 + 1300.0 * share * a * total / 1525.0, rel=1e-6)
+    x = share * a * total / 1525.0  # the engine's torque fraction, < 0.5: 800 + 800 x r/min (vcu.yaml table)
+    assert x < 0.5
+    assert out["ice_speed_demand_rpm"] == pytest.approx(800.0 + 800.0 * x, rel=1e-6)
     # below 30 % SOC the motor gives nothing in Accelerate (the SOC is kept above 30 %)
     out = b.run(0.2, soc_pct=29.0)
     assert out["mg_motor_torque_nm"] == 0.0
@@ -312,8 +314,9 @@ def test_speed_pi_gains_and_low_pass() -> None:
     b = Bench()
     b.RAMP_KMH_PER_S = 1e9  # the speeds as given
     out = b.run(0.01, speed_demand_kmh=20.1, ground_speed_kmh=20.0)
-    # backward Euler: a = Kp e + Ki e dt with e = 0.1 km/h, Kp 2.2, Ki 0.008
-    assert out["accel_demand"] == pytest.approx(2.2 * 0.1 + 0.008 * 0.1 * DT, rel=1e-9)
+    # backward Euler: a = Kp e + Ki e dt with e = 0.1 km/h in m/s, Kp 2.2, Ki 0.008
+    e = 0.1 / 3.6
+    assert out["accel_demand"] == pytest.approx(2.2 * e + 0.008 * e * DT, rel=1e-6)
     # the sensor low-pass (tau 0.05 s): a 1 km/h step is seen as 1 - exp(-dt/tau) of it after one step
     out = b.run(0.01, ground_speed_kmh=21.0)
     assert out["speed_filtered_kmh"] == pytest.approx(20.0 + (1.0 - math.exp(-DT / 0.05)), rel=1e-9)
@@ -444,6 +447,21 @@ def test_implausible_ground_speed_jump() -> None:
     release_by_park(b, REASON_IMPLAUSIBLE_SPEED)
 
 
+def test_a_shift_blanks_the_speed_checks_for_its_impact() -> None:
+    # the rig's ideal shift is an impact: ground and rotor speed step at once (1-2 upshift: +1.5 km/h in 10 ms)
+    b = Bench()
+    to_accelerate(b)
+    b.RAMP_KMH_PER_S = 1e9
+    b.run(0.01, ground_speed_kmh=31.5, gear=4.0)
+    b.run(0.2)
+    assert b.mode == ACCELERATE
+    out = b.run(0.01, ground_speed_kmh=33.0)  # the same jump 0.21 s after the shift, no gear change: blanked
+    assert b.mode == ACCELERATE
+    b.run(0.2)
+    out = b.run(0.01, ground_speed_kmh=34.5)  # 0.42 s after it: implausible
+    assert_safe(out, REASON_IMPLAUSIBLE_SPEED)
+
+
 def test_implausible_motor_speed_against_ground_speed_through_the_gear() -> None:
     b = Bench()
     to_accelerate(b)
@@ -504,9 +522,8 @@ def test_every_bound_output_stays_within_its_dbc_range_under_random_inputs() -> 
 
 
 def test_outputs_clamped_to_the_dbc_range_when_a_demand_exceeds_it() -> None:
-    b = Bench(
-        ice_speed_demand_rpm=[800.0, 5000.0]
-    )  # a calibration asking beyond ICE_SpeedDemand's 3000 r/min
+    # a calibration asking beyond ICE_SpeedDemand's 3000 r/min
+    b = Bench(ice_speed_demand_rpm=[800.0, 1200.0, 5000.0])
     b.run(1.0, speed_demand_kmh=99.0, ground_speed_kmh=8.0, ice_speed_rpm=1000.0, ice_torque_nm=100.0)
     assert b.mode == ACCELERATE
     out = b.run(0.1)

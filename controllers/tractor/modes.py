@@ -199,6 +199,8 @@ class ModeLogic:
         elif released:
             why = f"speed {v:.2f} km/h, error {err:.2f} km/h: power needed (not cruising)"
         else:
-            why = (f"speed error {err:.2f} km/h, speed {v:.2f} km/h vs buffer mean "
-                   f"{abs(x.buffer_mean_kmh):.2f} km/h")
+            why = (
+                f"speed error {err:.2f} km/h, speed {v:.2f} km/h vs buffer mean "
+                f"{abs(x.buffer_mean_kmh):.2f} km/h"
+            )
         return self._go(t, new, why, x, speed_error_kmh=round(err, 3), trend_kmh=round(trend, 3))

@@ -8,7 +8,7 @@ a) **mode logic** (:mod:`controllers.tractor.modes`), at the thesis' ``Control M
    with the speed buffer of the thesis' ``oldspeed`` function (``speed_buffer_length`` samples at TS);
    each transition is a :class:`rig.model.ModelEvent` (kind ``mode``);
 b) **vehicle-speed PI** (sec. 3.1.2, fig. 3.4) on the low-passed ground speed ("the low pass filter
-   adds transport delay ... from the vehicle speed sensor"): error in km/h, output the acceleration
+   adds transport delay ... from the vehicle speed sensor"): error in m/s, output the acceleration
    demand ``a`` in 0..1 (a fraction of the engine's and the motor's full torque); Kp 2.2 and Ki as
    sec. 4 a (see ``vcu.yaml`` for the 0.08 / 0.008 / parameter-list discrepancy). "The required power
    is divided b/w motor and engine using lookup tables": the engine share ``f_e(a)`` (table
@@ -277,6 +277,7 @@ class TractorVCU(Model):
         # supervision
         self.e2e_debounce = n("e2e_debounce_s", **pos)
         self.max_rate = n("max_speed_rate_kmh_per_s", minimum=1.0)
+        self.speed_frame_s = n("speed_frame_period_s", minimum=1e-3)
         self.plaus_rpm = n("plausibility_tolerance_rpm", **pos)
         self.plaus_frac = n("plausibility_tolerance_frac", **pos)
         self.plaus_debounce = n("plausibility_debounce_s", **pos)
@@ -311,6 +312,8 @@ class TractorVCU(Model):
         self.last_speed_t = math.nan
         self.mismatch_since = math.inf
         self.coupled_since = math.inf
+        self.gear_seen = 0
+        self.shift_t = -math.inf
         self.a = 0.0
         self.v_c = 0.0
         self.ice_demand_rpm = 0.0
@@ -410,21 +413,31 @@ class TractorVCU(Model):
                         f'message "{MESSAGES[name]}" invalid for '
                         f"{t - self.invalid_since[name]:.3f} s >= {self.e2e_debounce:g} s"
                     )
+        # shift blanking: the plant's ideal (instantaneous) shift is an impact that moves the ground
+        # speed and the rotor's speed at once; both checks wait plausibility_settle_s after a shift
+        gear = round(u["gear"])
+        if u["tcu_valid"] >= 0.5 and gear != self.gear_seen:
+            self.gear_seen, self.shift_t = gear, t
+        blanked = t - self.shift_t < self.plaus_settle
         # ground-speed jump beyond physics, between two received values
         if u["vehicle_valid"] >= 0.5:
             z = u["ground_speed_kmh"]
             if z != self.last_speed_value:
-                if not math.isnan(self.last_speed_value) and t > self.last_speed_t:
-                    rate = (z - self.last_speed_value) / (t - self.last_speed_t)
+                if not math.isnan(self.last_speed_value) and t > self.last_speed_t and not blanked:
+                    # over the time since the last change, at most two frames: a held value is a speed
+                    # that stayed, and a jump after it a jump
+                    span = min(t - self.last_speed_t, 2.0 * self.speed_frame_s)
+                    rate = (z - self.last_speed_value) / span
                     if abs(rate) > self.max_rate:
-                        return REASON_IMPLAUSIBLE_SPEED, (
+                        why = (
                             f"ground speed {self.last_speed_value:.2f} -> {z:.2f} km/h: "
                             f"{rate:.0f} km/h/s beyond {self.max_rate:g} km/h/s"
                         )
+                        self.last_speed_value, self.last_speed_t = z, t  # judged once
+                        return REASON_IMPLAUSIBLE_SPEED, why
                 self.last_speed_value, self.last_speed_t = z, t
         # the motor's speed against the ground speed through the engaged gear
-        gear = round(u["gear"])
-        coupled = (
+        coupled = not blanked and (
             self.outputs["synchro_position"] == SYNCHRO_MOTOR
             and self.outputs["motor_clutch"] >= 0.5
             and gear != 0
@@ -470,7 +483,7 @@ class TractorVCU(Model):
         if (self.v_demand < 0.0) != (direction == RANGE_REVERSE) and self.v_demand != 0.0:
             self.speed_pi.reset()  # the demand points the other way: stop first
             return 0.0
-        err = s * self.v_demand - s * self.v
+        err = (s * self.v_demand - s * self.v) / 3.6  # [m/s]: the vehicle dynamics' unit (eq. 3.9)
         return self.speed_pi.step(err, 0.0, dt)
 
     def _charge_voltage(self, stop_soc: float) -> float:
@@ -578,7 +591,7 @@ class TractorVCU(Model):
         rotor_demand = self.rotor_rpm_at(self.v_demand, round(u["gear"]))
         if mode == START:
             if self.ice_running:  # "... and ICE runs the vehicle"
-                self._drive_engine(dt, total / self.engine_max_torque, out)
+                self._drive_engine(dt, self.a, out)
             elif (
                 soc_ok
             ):  # "the motor ... generates required torque to the wheel by using power from the battery"
@@ -588,7 +601,7 @@ class TractorVCU(Model):
                 self._crank(t, dt, out)
                 cranking = True
             else:  # moving on a low battery: the driveline turns the engine
-                self._drive_engine(dt, total / self.engine_max_torque, out)
+                self._drive_engine(dt, self.a, out)
         elif mode == ACCELERATE:
             share = self.split.lookup(self.a)
             self._drive_engine(dt, share * total / self.engine_max_torque, out)
@@ -596,7 +609,7 @@ class TractorVCU(Model):
             out.update(synchro_position=SYNCHRO_MOTOR, motor_clutch=1.0, mg_mode=MG_MOTOR)
             out["mg_motor_torque_nm"] = self._motor(dt, rotor_demand, 0.0, motor_cap)
         elif mode == CRUISE:
-            self._drive_engine(dt, total / self.engine_max_torque, out)
+            self._drive_engine(dt, self.a, out)
             if self.lockup_cruise and self.ice_running:
                 out["tc_lockup"] = 1.0
             soc = u["soc_pct"]

@@ -55,11 +55,11 @@ speed_filter_tau_s:
   source: "chosen: the speed sensor's low-pass (fig. 3.4: 'adds transport delay ... from the vehicle speed sensor'); the thesis prints no time constant"
 speed_kp:
   value: 2.2
-  unit: "1/(km/h)"
-  source: "seed 004 sec. 4 a: Kp = 2.2 (error in km/h as the 30 -> 60 km/h step, output the acceleration demand 0..1; the thesis prints no units). The parameter list of sec. 4 says 'Control Vehicle Speed Kp = 0.008, Ki = 0.4' (the original example's values)"
+  unit: "1/(m/s)"
+  source: "seed 004 sec. 4 a: Kp = 2.2 (the thesis prints no units; chosen: error in m/s, the unit of its vehicle dynamics eq. 3.9, output the acceleration demand 0..1: with the error in km/h the P offset at 60 km/h would be 3.6x smaller than the published steady-state error 0.022). The parameter list of sec. 4 says 'Control Vehicle Speed Kp = 0.008, Ki = 0.4' (the original example's values)"
 speed_ki:
   value: 0.008
-  unit: "1/(km/h s)"
+  unit: "1/(m/s s)"
   source: "seed 004 sec. 4 a: the figures (rise 3.12 s, settling 3.6 s, steady-state error 0.022) are noted 'at Kp = 2.2 and Ki = 0.008'; the same paragraph calls Ki = 0.08 the feasible value one sentence earlier (a discrepancy the thesis does not explain); 0.008 is the one the published figures belong to"
 split_accel_demand:
   value: [0.0, 0.2, 0.5, 1.0]
@@ -74,13 +74,13 @@ engine_max_torque_nm:
   unit: "Nm"
   source: "seed 004 sec. 4 b: the engine reaches its maximum torque 1525 Nm; with the motor's MG_TorqueAvailable the total that a = 1 stands for"
 ice_speed_demand_torque_fraction:
-  value: [0.0, 1.0]
+  value: [0.0, 0.5, 1.0]
   unit: "-"
   source: "chosen: breakpoints (the engine's torque share / 1525 Nm) of the engine speed demand ..."
 ice_speed_demand_rpm:
-  value: [800.0, 2100.0]
+  value: [800.0, 1200.0, 1900.0]
   unit: "r/min"
-  source: "chosen: ... from idle (800 r/min, sec. 3.1.5) to the rated 2100 r/min (Table I): the open converter's impeller torque grows with the engine speed (eq. 3.2), so a speed demand is a torque demand"
+  source: "chosen (closed-loop calibration against sec. 4 a, configs/tractor.yaml): from idle (800 r/min, sec. 3.1.5) to 1900 r/min: the open converter's impeller torque grows with the engine speed (eq. 3.2), so a speed demand is a torque demand; the top sets the acceleration of the 30 -> 60 km/h step (rise time), the middle point the engine's share needed to hold 60 km/h and so the P offset (steady-state error); 2100 r/min (rated) gave a rise time of 2.4 s, 1500 r/min 5.0 s"
 # --- ICE (sec. 3.1.7, sec. 4) ---------------------------------------------------------------------
 idle_speed_rpm:
   value: 800.0
@@ -211,6 +211,10 @@ max_speed_rate_kmh_per_s:
   value: 60.0
   unit: "km/h/s"
   source: "chosen: a ground-speed change faster than 60 km/h/s (16.7 m/s^2, 1.9 g) between two received values is beyond physics: traction (mu_r 0.9, Table II) and brakes cannot exceed ~1 g"
+speed_frame_period_s:
+  value: 0.01
+  unit: "s"
+  source: "dbc/tractor_hev.dbc: RIG_TractorVehicle every 10 ms (GenMsgCycleTime); the ground-speed rate is taken over the time since the value last changed, at most two frame periods"
 plausibility_tolerance_rpm:
   value: 200.0
   unit: "r/min"
@@ -226,4 +230,4 @@ plausibility_debounce_s:
 plausibility_settle_s:
   value: 0.3
   unit: "s"
-  source: "chosen: the check starts 0.3 s after the motor was coupled to the wheels"
+  source: "chosen: the motor-speed check starts 0.3 s after the motor was coupled to the wheels; both checks (also the ground-speed rate) are blanked 0.3 s after a gear change (Trans_Gear): the rig's ideal shift is an impact that moves the ground speed at once (1-2 upshift at 6 km/h: +1.5 km/h in 10 ms)"
