@@ -294,16 +294,16 @@ def test_power_split_engine_share_and_motor_share_in_accelerate() -> None:
     assert out["mg_motor_torque_nm"] == pytest.approx(
         0.2 * total
     )  # the motor's 20 %: the engine ~80 % (sec. 4 b)
-    assert out["ice_speed_demand_rpm"] == pytest.approx(1900.0)  # the engine's share at full: the table's top
+    assert out["ice_speed_demand_rpm"] == pytest.approx(1950.0)  # the engine's share at full: the table's top
     out = b.run(0.5, speed_demand_kmh=30.45)  # a small error: a ~ 0.28, the engine share ~0.87
     a = out["accel_demand"]
     assert 0.2 < a < 0.5
     share = split.lookup(a)
     assert 0.8 < share < 0.9
     assert out["mg_motor_torque_nm"] == pytest.approx((1.0 - share) * a * total, rel=1e-6)
-    x = share * a * total / 1525.0  # the engine's torque fraction, < 0.5: 800 + 800 x r/min (vcu.yaml table)
+    x = share * a * total / 1525.0  # the engine's torque fraction, < 0.5: 800 + 600 x r/min (vcu.yaml table)
     assert x < 0.5
-    assert out["ice_speed_demand_rpm"] == pytest.approx(800.0 + 800.0 * x, rel=1e-6)
+    assert out["ice_speed_demand_rpm"] == pytest.approx(800.0 + 600.0 * x, rel=1e-6)
     # below 30 % SOC the motor gives nothing in Accelerate (the SOC is kept above 30 %)
     out = b.run(0.2, soc_pct=29.0)
     assert out["mg_motor_torque_nm"] == 0.0
@@ -429,11 +429,19 @@ def test_e2e_error_debounced_then_latched() -> None:
     release_by_park(b, REASON_E2E_ERROR)
 
 
-def test_no_e2e_error_before_the_first_frame() -> None:
+def test_nothing_commanded_and_no_e2e_error_before_the_first_frames() -> None:
     b = Bench()
     valid = {f"{m}_valid": 0.0 for m in ("driver", "vehicle", "ice", "mg", "bms", "tcu")}
-    b.run(0.5, **valid)  # no frame yet (the rig's $valid is 0 until the first one): start-up, not an error
-    assert b.mode == START
+    # no frame yet: the rig's $valid is 0 and the signals at their initial values (SOC 0 %, demand 30 km/h)
+    out = b.run(0.5, soc_pct=0.0, speed_demand_kmh=30.0, **valid)
+    assert b.mode == START  # start-up, not an E2E error
+    assert out["mg_mode"] == MG_OFF and out["mg_motor_torque_nm"] == 0.0 and out["ice_enable"] == 0.0
+    assert out["synchro_position"] == SYNCHRO_NEUTRAL and out["tc_lockup"] == 0.0
+    valid["bms_valid"] = 1.0
+    out = b.run(0.5, **valid)  # one message still missing
+    assert out["mg_motor_torque_nm"] == 0.0
+    out = b.run(0.1, **dict.fromkeys(valid, 1.0), soc_pct=50.0)
+    assert out["mg_motor_torque_nm"] > 0.0  # all received: the motor drives
 
 
 def test_implausible_ground_speed_jump() -> None:
@@ -448,7 +456,8 @@ def test_implausible_ground_speed_jump() -> None:
 
 
 def test_a_shift_blanks_the_speed_checks_for_its_impact() -> None:
-    # the rig's ideal shift is an impact: ground and rotor speed step at once (1-2 upshift: +1.5 km/h in 10 ms)
+    # the rig's ideal shift is an impact: ground and rotor speed step at once
+    # (1-2 upshift: +1.5 km/h in 10 ms)
     b = Bench()
     to_accelerate(b)
     b.RAMP_KMH_PER_S = 1e9
@@ -523,7 +532,7 @@ def test_every_bound_output_stays_within_its_dbc_range_under_random_inputs() -> 
 
 def test_outputs_clamped_to_the_dbc_range_when_a_demand_exceeds_it() -> None:
     # a calibration asking beyond ICE_SpeedDemand's 3000 r/min
-    b = Bench(ice_speed_demand_rpm=[800.0, 1200.0, 5000.0])
+    b = Bench(ice_speed_demand_rpm=[800.0, 1100.0, 1480.0, 5000.0])
     b.run(1.0, speed_demand_kmh=99.0, ground_speed_kmh=8.0, ice_speed_rpm=1000.0, ice_torque_nm=100.0)
     assert b.mode == ACCELERATE
     out = b.run(0.1)

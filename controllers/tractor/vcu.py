@@ -50,6 +50,9 @@ the motor starts it through gear A (TC locked, gear Neutral); when a drive mode 
 vehicle moves, the TC lock-up turns it with the driveline (chosen); a start that does not fire in
 ``crank_timeout_s`` pauses ``crank_retry_s`` and tries again (an event of kind ``start``).
 
+Start-up: until every input message has been received valid once, the VCU commands nothing (all
+outputs at their off values) and stays in Start; the rig's RX timeout catches a message that never comes.
+
 Supervision (every VCU step, 10 ms; chosen where the thesis has none): a feedback timeout
 (``$timeout`` of any input message) -> FeedbackTimeout; ``$valid`` = 0 without timeout for
 ``e2e_debounce_s`` after the message was once valid -> E2E_Error; implausible speed -> ImplausibleSpeed:
@@ -575,6 +578,13 @@ class TractorVCU(Model):
         mode = self.logic.mode
         u = self.inputs
         out: dict[str, float] = dict.fromkeys(DBC_RANGES, 0.0)
+        if not all(self.seen_valid.values()):  # start-up: nothing is commanded on values never received
+            self.a = self.v_c = 0.0
+            for pi in (self.speed_pi, self.ice_pi, self.motor_pi, self.gen_pi):
+                pi.reset()
+            out.update(mode=float(mode), speed_buffer_mean_kmh=self.buffer_mean())
+            self._out = out
+            return
         out["gear_request"] = float(self.range)
         self.v_c = 0.0
         self.ice_demand_rpm = 0.0

@@ -74,13 +74,13 @@ engine_max_torque_nm:
   unit: "Nm"
   source: "seed 004 sec. 4 b: the engine reaches its maximum torque 1525 Nm; with the motor's MG_TorqueAvailable the total that a = 1 stands for"
 ice_speed_demand_torque_fraction:
-  value: [0.0, 0.5, 1.0]
+  value: [0.0, 0.5, 0.8, 1.0]
   unit: "-"
   source: "chosen: breakpoints (the engine's torque share / 1525 Nm) of the engine speed demand ..."
 ice_speed_demand_rpm:
-  value: [800.0, 1200.0, 1900.0]
+  value: [800.0, 1100.0, 1480.0, 1950.0]
   unit: "r/min"
-  source: "chosen (closed-loop calibration against sec. 4 a, configs/tractor.yaml): from idle (800 r/min, sec. 3.1.5) to 1900 r/min: the open converter's impeller torque grows with the engine speed (eq. 3.2), so a speed demand is a torque demand; the top sets the acceleration of the 30 -> 60 km/h step (rise time), the middle point the engine's share needed to hold 60 km/h and so the P offset (steady-state error); 2100 r/min (rated) gave a rise time of 2.4 s, 1500 r/min 5.0 s"
+  source: "chosen (closed-loop calibration against sec. 4 a, configs/tractor.yaml, tests/test_tractor_closed_loop.py): from idle (800 r/min, sec. 3.1.5) to 1950 r/min: the open converter's impeller torque grows with the engine speed (eq. 3.2), so a speed demand is a torque demand; the top sets the acceleration of the 30 -> 60 km/h step (rise time: 2100 r/min gave 2.4 s, 1500 r/min 5.0 s), the 0.8 point the demand a that holds 60 km/h (~1500 r/min with the generator charging) and so the P offset a / Kp (steady-state error: 0.019 with a straight [800, 1200, 1900])"
 # --- ICE (sec. 3.1.7, sec. 4) ---------------------------------------------------------------------
 idle_speed_rpm:
   value: 800.0

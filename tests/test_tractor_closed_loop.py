@@ -1,0 +1,122 @@
+"""The tractor VCU against the powertrain plant over CAN: the 30 -> 60 km/h step of seed 004 sec. 4 a.
+
+configs/tractor.yaml in virtual time (20 s, the driver profile 30 km/h, then 60 km/h at 10 s, the
+2200 kg of Table II). The thesis (sec. 4 a, "at Kp = 2.2 and Ki = 0.008"): rise time 3.12 s,
+settling time 3.6 s, steady-state error 0.022. Margin: the issue's +-20 % on each (the thesis prints
+neither its definitions nor its plant's driveline data; ours are the rig's plant and the VCU's own
+calibration, controllers/tractor/vcu.yaml).
+
+How each is measured here, on ``RIG_TractorVehicle.Veh_GroundSpeed`` as the VCU receives it:
+
+- final value ``v_f``: the mean speed over the last second, 19-20 s (9-10 s after the step);
+- steady-state error: ``(v_d - v_f) / v_d`` with ``v_d`` = 60 km/h (the P offset the small Ki leaves:
+  its integral time Kp/Ki = 275 s is far longer than the run);
+- rise time: from 10 % to 90 % of the change ``v_f - v_0``, ``v_0`` the speed at the step (10 s);
+- settling time: from the step to the last time the speed is outside +-2 % of ``v_f``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from rig.clock import VirtualClock
+from rig.config import parse_config
+from rig.loop import Rig
+from rig.sinks import MemorySink
+
+ROOT = Path(__file__).resolve().parents[1]
+CONFIG = ROOT / "configs" / "tractor.yaml"
+
+THESIS_RISE_S = 3.12  # seed 004 sec. 4 a
+THESIS_SETTLING_S = 3.6
+THESIS_STEADY_STATE_ERROR = 0.022
+MARGIN = 0.20  # the issue's +-20 %
+STEP_AT_S = 10.0  # the driver profile's step in configs/tractor.yaml
+DEMAND_KMH = 60.0
+
+
+@dataclass(frozen=True)
+class StepResponse:
+    """The step as measured (see the module docstring). Units: km/h, s."""
+
+    v0_kmh: float
+    final_kmh: float
+    rise_s: float
+    settling_s: float
+    steady_state_error: float
+
+
+def measure(speed: list[tuple[float, float]], duration_s: float) -> StepResponse:
+    """The step response of (t [s], speed [km/h]) samples."""
+    v0 = min(speed, key=lambda p: abs(p[0] - STEP_AT_S))[1]
+    post = [(t, v) for t, v in speed if t >= STEP_AT_S]
+    tail = [v for t, v in post if t >= duration_s - 1.0]
+    vf = sum(tail) / len(tail)
+    lo, hi = v0 + 0.1 * (vf - v0), v0 + 0.9 * (vf - v0)
+    t10 = next(t for t, v in post if v >= lo)
+    t90 = next(t for t, v in post if v >= hi)
+    last_out = max((t for t, v in post if abs(v - vf) > 0.02 * vf), default=STEP_AT_S)
+    return StepResponse(v0, vf, t90 - t10, last_out - STEP_AT_S, (DEMAND_KMH - vf) / DEMAND_KMH)
+
+
+@dataclass(frozen=True)
+class Run:
+    speed: list[tuple[float, float]]  # (t [s] from the start, Veh_GroundSpeed [km/h])
+    events: list[str]  # the VCU's model events
+    stopped_by: str
+    duration_s: float
+
+
+@pytest.fixture(scope="module")
+def run() -> Run:
+    doc: dict[str, Any] = yaml.safe_load(CONFIG.read_text())
+    doc["bus"] = "local:tractor_closed_loop"
+    cfg = parse_config(doc, CONFIG, yaml.safe_dump(doc))
+    sink = MemorySink()
+    with Rig(cfg, clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
+        result = rig.run(None)
+    records = [r for r in sink.signal_records if r.name == "RIG_TractorVehicle"]
+    t0 = records[0].log_ns
+    speed = [((r.log_ns - t0) / 1e9, float(r.values["Veh_GroundSpeed"])) for r in records]
+    events = [e.text for e in sink.events if e.kind == "model"]
+    return Run(speed, events, result.stats.stopped_by, float(doc["duration_s"]))
+
+
+def test_the_loop_closes_without_a_safe_state(run: Run) -> None:
+    assert run.stopped_by == "duration"
+    assert not [e for e in run.events if "SafeState" in e], run.events
+    # the mode logic took the tractor off in Start, accelerated and cruised at both speeds
+    assert any("Start -> Accelerate" in e for e in run.events)
+    assert sum("Accelerate -> Cruise" in e for e in run.events) >= 2
+    assert run.speed[-1][0] >= run.duration_s - 0.1
+
+
+def test_speed_step_30_to_60_kmh_against_the_thesis(run: Run) -> None:
+    r = measure(run.speed, run.duration_s)
+    print(
+        f"\nstep {r.v0_kmh:.2f} -> {r.final_kmh:.2f} km/h: rise {r.rise_s:.2f} s (thesis {THESIS_RISE_S}), "
+        f"settling {r.settling_s:.2f} s (thesis {THESIS_SETTLING_S}), steady-state error "
+        f"{r.steady_state_error:.4f} (thesis {THESIS_STEADY_STATE_ERROR})"
+    )
+    assert 25.0 < r.v0_kmh < 35.0  # the first phase held ~30 km/h
+    assert r.rise_s == pytest.approx(THESIS_RISE_S, rel=MARGIN)
+    assert r.settling_s == pytest.approx(THESIS_SETTLING_S, rel=MARGIN)
+    assert r.steady_state_error == pytest.approx(THESIS_STEADY_STATE_ERROR, rel=MARGIN)
+    assert not math.isnan(r.rise_s)
+
+
+def test_measure_on_a_known_response() -> None:
+    # a ramp 30 -> 58.68 km/h from 10.5 s to 14.4 s, then flat: 10 %-90 % of it in 0.8 x 3.9 s,
+    # inside +-2 % of 58.68 km/h from 14.4 - 1.1736 / 7.354 s, steady-state error 0.022
+    rate = (58.68 - 30.0) / 3.9
+    speed = [(k / 100.0, 30.0 + rate * min(max(k / 100.0 - 10.5, 0.0), 3.9)) for k in range(2001)]
+    r = measure(speed, 20.0)
+    assert r.rise_s == pytest.approx(0.8 * 3.9, abs=0.011)
+    assert r.settling_s == pytest.approx(14.4 - 0.02 * 58.68 / rate - STEP_AT_S, abs=0.011)
+    assert r.steady_state_error == pytest.approx(0.022)
