@@ -294,7 +294,7 @@ def test_power_split_engine_share_and_motor_share_in_accelerate() -> None:
     assert out["mg_motor_torque_nm"] == pytest.approx(
         0.2 * total
     )  # the motor's 20 %: the engine ~80 % (sec. 4 b)
-    assert out["ice_speed_demand_rpm"] == pytest.approx(1950.0)  # the engine's share at full: the table's top
+    assert out["ice_speed_demand_rpm"] == pytest.approx(1700.0)  # the engine's share at full: the table's top
     out = b.run(0.5, speed_demand_kmh=30.45)  # a small error: a ~ 0.28, the engine share ~0.87
     a = out["accel_demand"]
     assert 0.2 < a < 0.5

@@ -78,9 +78,9 @@ ice_speed_demand_torque_fraction:
   unit: "-"
   source: "chosen: breakpoints (the engine's torque share / 1525 Nm) of the engine speed demand ..."
 ice_speed_demand_rpm:
-  value: [800.0, 1100.0, 1480.0, 1950.0]
+  value: [800.0, 1100.0, 1480.0, 1700.0]
   unit: "r/min"
-  source: "chosen (closed-loop calibration against sec. 4 a, configs/tractor.yaml, tests/test_tractor_closed_loop.py): from idle (800 r/min, sec. 3.1.5) to 1950 r/min: the open converter's impeller torque grows with the engine speed (eq. 3.2), so a speed demand is a torque demand; the top sets the acceleration of the 30 -> 60 km/h step (rise time: 2100 r/min gave 2.4 s, 1500 r/min 5.0 s), the 0.8 point the demand a that holds 60 km/h (~1500 r/min with the generator charging) and so the P offset a / Kp (steady-state error: 0.019 with a straight [800, 1200, 1900])"
+  source: "chosen (closed-loop calibration against sec. 4 a, configs/tractor.yaml, tests/test_tractor_closed_loop.py): from idle (800 r/min, sec. 3.1.5) to 1700 r/min: the open converter's impeller torque grows with the engine speed (eq. 3.2), so a speed demand is a torque demand; the top sets the acceleration of the 30 -> 60 km/h step (rise time: 1950 r/min gave 2.4 s with the TCU's shift-busyness control, 1650 r/min 3.2 s), the 0.8 point the demand a that holds 60 km/h (~1500 r/min with the generator charging) and so the P offset a / Kp (steady-state error: 0.019 with a straight [800, 1200, 1900])"
 # --- ICE (sec. 3.1.7, sec. 4) ---------------------------------------------------------------------
 idle_speed_rpm:
   value: 800.0
