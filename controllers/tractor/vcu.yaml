@@ -11,19 +11,24 @@ mode_logic_ts_s:
 speed_buffer_length:
   value: 10
   unit: "samples"
-  source: "chosen: the oldspeed buffer (sec. 3.1.1) holds 10 speeds at TS = 0.1 s, i.e. its mean is the speed of ~0.5 s ago; the thesis prints the function, not the buffer length"
+  source: "chosen: the oldspeed buffer (sec. 3.1.1) holds 10 speeds at TS = 0.1 s, i.e. its mean is the speed
+    of
+    ~0.5 s ago; the thesis prints the function, not the buffer length"
 start_soc_pct:
   value: 30.0
   unit: "%"
-  source: "seed 004 sec. 3.1.1: in Start the motor drives from the battery when SOC > 30 %, else it starts the engine; Accelerate uses the motor only above it too (chosen, so that SOC stays above 30 %)"
+  source: "seed 004 sec. 3.1.1: in Start the motor drives from the battery when SOC > 30 %, else it starts the
+    engine; Accelerate uses the motor only above it too (chosen, so that SOC stays above 30 %)"
 start_exit_speed_kmh:
   value: 5.0
   unit: "km/h"
-  source: "chosen: Start (the motor's launch) hands over to the drive mode at 5 km/h; the thesis names no speed"
+  source: "chosen: Start (the motor's launch) hands over to the drive mode at 5 km/h; the thesis names no
+    speed"
 accelerate_error_kmh:
   value: 3.0
   unit: "km/h"
-  source: "chosen: Cruise -> Accelerate when the driver asks 3 km/h more than the speed (high power at the wheels)"
+  source: "chosen: Cruise -> Accelerate when the driver asks 3 km/h more than the speed (high power at the
+    wheels)"
 cruise_error_kmh:
   value: 1.5
   unit: "km/h"
@@ -31,11 +36,15 @@ cruise_error_kmh:
 speed_trend_kmh:
   value: 0.5
   unit: "km/h"
-  source: "chosen: ... and the speed within 0.5 km/h of the speed buffer's mean (constant speed: 'constant power is needed at the wheels'); Cruise -> Accelerate also when the speed falls 0.5 km/h below the mean (a hill)"
+  source: "chosen: ... and the speed within 0.5 km/h of the speed buffer's mean (constant speed: 'constant
+    power
+    is needed at the wheels'); Cruise -> Accelerate also when the speed falls 0.5 km/h below the mean (a
+    hill)"
 brake_on_pct:
   value: 5.0
   unit: "%"
-  source: "chosen: Brake from 5 % pedal travel (the pedal sensor of sec. 3.1.1; a real pedal's switch point) ..."
+  source: "chosen: Brake from 5 % pedal travel (the pedal sensor of sec. 3.1.1; a real pedal's switch point)
+    ..."
 brake_off_pct:
   value: 2.0
   unit: "%"
@@ -52,27 +61,41 @@ standstill_speed_kmh:
 speed_filter_tau_s:
   value: 0.05
   unit: "s"
-  source: "chosen: the speed sensor's low-pass (fig. 3.4: 'adds transport delay ... from the vehicle speed sensor'); the thesis prints no time constant"
+  source: "chosen: the speed sensor's low-pass (fig. 3.4: 'adds transport delay ... from the vehicle speed
+    sensor'); the thesis prints no time constant"
 speed_kp:
   value: 2.2
   unit: "1/(m/s)"
-  source: "seed 004 sec. 4 a: Kp = 2.2 (the thesis prints no units; chosen: error in m/s, the unit of its vehicle dynamics eq. 3.9, output the acceleration demand 0..1: with the error in km/h the P offset at 60 km/h would be 3.6x smaller than the published steady-state error 0.022). The parameter list of sec. 4 says 'Control Vehicle Speed Kp = 0.008, Ki = 0.4' (the original example's values)"
+  source: "seed 004 sec. 4 a: Kp = 2.2 (the thesis prints no units; chosen: error in m/s, the unit of its
+    vehicle
+    dynamics eq. 3.9, output the acceleration demand 0..1: with the error in km/h the P offset at 60 km/h
+    would be 3.6x smaller than the published steady-state error 0.022). The parameter list of sec. 4 says
+    'Control Vehicle Speed Kp = 0.008, Ki = 0.4' (the original example's values)"
 speed_ki:
   value: 0.008
   unit: "1/(m/s s)"
-  source: "seed 004 sec. 4 a: the figures (rise 3.12 s, settling 3.6 s, steady-state error 0.022) are noted 'at Kp = 2.2 and Ki = 0.008'; the same paragraph calls Ki = 0.08 the feasible value one sentence earlier (a discrepancy the thesis does not explain); 0.008 is the one the published figures belong to"
+  source: "seed 004 sec. 4 a: the figures (rise 3.12 s, settling 3.6 s, steady-state error 0.022) are noted
+    'at Kp
+    = 2.2 and Ki = 0.008'; the same paragraph calls Ki = 0.08 the feasible value one sentence earlier (a
+    discrepancy the thesis does not explain); 0.008 is the one the published figures belong to"
 split_accel_demand:
   value: [0.0, 0.2, 0.5, 1.0]
   unit: "-"
-  source: "chosen: breakpoints (acceleration demand a) of the power split look-up (sec. 3.1.2 'the required power is divided b/w motor and engine using lookup tables') ..."
+  source: "chosen: breakpoints (acceleration demand a) of the power split look-up (sec. 3.1.2 'the required
+    power
+    is divided b/w motor and engine using lookup tables') ..."
 split_engine_share:
   value: [1.0, 0.9, 0.8, 0.8]
   unit: "-"
-  source: "seed 004 sec. 4 b: the engine produces approximately 80 % of the torque in acceleration, the motor the rest; chosen: at light demand the engine alone (the motor's share grows to 20 % by a = 0.5)"
+  source: "seed 004 sec. 4 b: the engine produces approximately 80 % of the torque in acceleration, the motor
+    the
+    rest; chosen: at light demand the engine alone (the motor's share grows to 20 % by a = 0.5)"
 engine_max_torque_nm:
   value: 1525.0
   unit: "Nm"
-  source: "seed 004 sec. 4 b: the engine reaches its maximum torque 1525 Nm; with the motor's MG_TorqueAvailable the total that a = 1 stands for"
+  source: "seed 004 sec. 4 b: the engine reaches its maximum torque 1525 Nm; with the motor's
+    MG_TorqueAvailable
+    the total that a = 1 stands for"
 ice_speed_demand_torque_fraction:
   value: [0.0, 0.5, 0.8, 1.0]
   unit: "-"
@@ -80,7 +103,13 @@ ice_speed_demand_torque_fraction:
 ice_speed_demand_rpm:
   value: [800.0, 1100.0, 1480.0, 1700.0]
   unit: "r/min"
-  source: "chosen (closed-loop calibration against sec. 4 a, configs/tractor.yaml, tests/test_tractor_closed_loop.py): from idle (800 r/min, sec. 3.1.5) to 1700 r/min: the open converter's impeller torque grows with the engine speed (eq. 3.2), so a speed demand is a torque demand; the top sets the acceleration of the 30 -> 60 km/h step (rise time: 1950 r/min gave 2.4 s with the TCU's shift-busyness control, 1650 r/min 3.2 s), the 0.8 point the demand a that holds 60 km/h (~1500 r/min with the generator charging) and so the P offset a / Kp (steady-state error: 0.019 with a straight [800, 1200, 1900])"
+  source: "chosen (closed-loop calibration against sec. 4 a, configs/tractor.yaml,
+    tests/test_tractor_closed_loop.py): from idle (800 r/min, sec. 3.1.5) to 1700 r/min: the open
+    converter's impeller torque grows with the engine speed (eq. 3.2), so a speed demand is a torque demand;
+    the top sets the acceleration of the 30 -> 60 km/h step (rise time: 1950 r/min gave 2.4 s with the TCU's
+    shift-busyness control, 1650 r/min 3.2 s), the 0.8 point the demand a that holds 60 km/h (~1500 r/min
+    with the generator charging) and so the P offset a / Kp (steady-state error: 0.019 with a straight [800,
+    1200, 1900])"
 # --- ICE (sec. 3.1.7, sec. 4) ---------------------------------------------------------------------
 idle_speed_rpm:
   value: 800.0
@@ -97,11 +126,14 @@ engine_stop_rpm:
 park_charge_engine_speed_rpm:
   value: 900.0
   unit: "r/min"
-  source: "chosen: sec. 3.1.7 'maintaining engine rpm little above the idle speed' in park-charge: 100 r/min above idle, so that the generator (enabled above 800 r/min) loads the engine"
+  source: "chosen: sec. 3.1.7 'maintaining engine rpm little above the idle speed' in park-charge: 100 r/min
+    above
+    idle, so that the generator (enabled above 800 r/min) loads the engine"
 ice_kp:
   value: 0.02
   unit: "1/(r/min)"
-  source: "seed 004 sec. 4: Control ICE Kp = 0.02 (thesis units taken as: error in r/min, output the throttle fraction 0..1, fig. 3.11 'converted into throttle opening fraction')"
+  source: "seed 004 sec. 4: Control ICE Kp = 0.02 (thesis units taken as: error in r/min, output the throttle
+    fraction 0..1, fig. 3.11 'converted into throttle opening fraction')"
 ice_ki:
   value: 0.01
   unit: "1/(r/min s)"
@@ -109,7 +141,8 @@ ice_ki:
 crank_speed_rpm:
   value: 700.0
   unit: "r/min"
-  source: "chosen: the motor's speed demand while it starts the engine is -4 x 700 r/min at the rotor (gear A 1:4), 100 r/min above the 600 r/min start speed"
+  source: "chosen: the motor's speed demand while it starts the engine is -4 x 700 r/min at the rotor (gear A
+    1:4), 100 r/min above the 600 r/min start speed"
 crank_timeout_s:
   value: 3.0
   unit: "s"
@@ -134,7 +167,9 @@ motor_max_speed_rpm:
 generator_kp:
   value: 10.0
   unit: "V/V"
-  source: "seed 004 sec. 4: Control Gen Kp = 10 (error r/min x 100/10000 in V: V_wref 100 V = 10000 r/min, fig. 3.9)"
+  source: "seed 004 sec. 4: Control Gen Kp = 10 (error r/min x 100/10000 in V: V_wref 100 V = 10000 r/min,
+    fig.
+    3.9)"
 generator_ki:
   value: 3.0
   unit: "V/(V s)"
@@ -146,24 +181,32 @@ generator_enable_engine_rpm:
 generator_engine_speed_rpm:
   value: 800.0
   unit: "r/min"
-  source: "seed 004 sec. 3.1.5: 'Generator RPM demand is calculated, so that engine RPM is controlled to ... the idle speed': rotor demand 4 x 800 r/min through gear A"
+  source: "seed 004 sec. 3.1.5: 'Generator RPM demand is calculated, so that engine RPM is controlled to ...
+    the
+    idle speed': rotor demand 4 x 800 r/min through gear A"
 # --- battery charge controller (sec. 3.1.3) -----------------------------------------------------------
 charge_gain_v_per_pct:
   value: 20.0
   unit: "V/%"
-  source: "chosen: V_c = 20 V/% x (stop SOC - SOC), limited to -100..+100 V (sec. 3.1.3): full charge torque from 5 % below the stop SOC"
+  source: "chosen: V_c = 20 V/% x (stop SOC - SOC), limited to -100..+100 V (sec. 3.1.3): full charge torque
+    from
+    5 % below the stop SOC"
 charge_power_fraction:
   value: 0.2
   unit: "-"
-  source: "seed 004 sec. 3.1.3: a maximum of 20 % power is drawn from the engine (base chosen: the engine's full-load power at its present speed, below, as the mechanism's 25 % cap of sec. 3.5)"
+  source: "seed 004 sec. 3.1.3: a maximum of 20 % power is drawn from the engine (base chosen: the engine's
+    full-load power at its present speed, below, as the mechanism's 25 % cap of sec. 3.5)"
 cruise_charge_stop_soc_pct:
   value: 80.0
   unit: "%"
-  source: "chosen: in Cruise the generator charges up to 80 % SOC (headroom for the motor's recuperation-free assist; sec. 3.1.3: none at 100 %)"
+  source: "chosen: in Cruise the generator charges up to 80 % SOC (headroom for the motor's recuperation-free
+    assist; sec. 3.1.3: none at 100 %)"
 park_charge_stop_soc_pct:
   value: 40.0
   unit: "%"
-  source: "chosen: ParkCharge charges while SOC < 30 % (sec. 3.1.1) and, once started, up to 40 % (hysteresis; the thesis gives no upper SOC)"
+  source: "chosen: ParkCharge charges while SOC < 30 % (sec. 3.1.1) and, once started, up to 40 % (hysteresis;
+    the
+    thesis gives no upper SOC)"
 charge_restart_hysteresis_pct:
   value: 2.0
   unit: "%"
@@ -171,11 +214,14 @@ charge_restart_hysteresis_pct:
 engine_full_load_speed_rpm:
   value: [600.0, 800.0, 1000.0, 1200.0, 1500.0, 1900.0, 2100.0, 2250.0, 2350.0]
   unit: "r/min"
-  source: "VCU estimate (engine data sheet, fig. 3.18 lug curve): speed breakpoints of the full-load torque ..."
+  source: "VCU estimate (engine data sheet, fig. 3.18 lug curve): speed breakpoints of the full-load torque
+    ..."
 engine_full_load_torque_nm:
   value: [760.0, 950.0, 1150.0, 1500.0, 1500.0, 1525.0, 1255.0, 640.0, 0.0]
   unit: "Nm"
-  source: "VCU estimate: full-load torque (1525 Nm maximum, sec. 4 b; 275.9 kW at 2100 r/min, Table I), the base of the 20 % charging cap"
+  source: "VCU estimate: full-load torque (1525 Nm maximum, sec. 4 b; 275.9 kW at 2100 r/min, Table I), the
+    base
+    of the 20 % charging cap"
 # --- driveline estimate (for the motor's speed demand and the speed plausibility) -----------------------
 wheel_radius_m:
   value: 0.5
@@ -184,7 +230,8 @@ wheel_radius_m:
 final_drive_ratio:
   value: 5.9
   unit: "-"
-  source: "VCU estimate (axle data sheet): final drive 5.9 (the thesis prints none; the rig's tractor has 5.9)"
+  source: "VCU estimate (axle data sheet): final drive 5.9 (the thesis prints none; the rig's tractor has
+    5.9)"
 gear_ratios:
   value: [5.0, 0.0, 5.0, 2.5, 1.5, 1.0, 0.5]
   unit: "-"
@@ -192,7 +239,9 @@ gear_ratios:
 lockup_in_cruise:
   value: 0
   unit: "-"
-  source: "chosen: the converter stays open in Cruise (1 would lock it): the engine speed demand acts through the converter's curves; locked, the engine speed is the turbine's and the speed PI could not move it"
+  source: "chosen: the converter stays open in Cruise (1 would lock it): the engine speed demand acts through
+    the
+    converter's curves; locked, the engine speed is the turbine's and the speed PI could not move it"
 # --- brakes --------------------------------------------------------------------------------------------
 park_brake_pct:
   value: 30.0
@@ -201,24 +250,33 @@ park_brake_pct:
 safe_state_brake_pct:
   value: 30.0
   unit: "%"
-  source: "chosen: SafeState stops the tractor on the service brakes at 30 % of their maximum force (a controlled stop, not a lock-up of the wheels), held at standstill"
+  source: "chosen: SafeState stops the tractor on the service brakes at 30 % of their maximum force (a
+    controlled
+    stop, not a lock-up of the wheels), held at standstill"
 # --- supervision ---------------------------------------------------------------------------------------
 e2e_debounce_s:
   value: 0.05
   unit: "s"
-  source: "chosen: a message invalid (E2E, range) for 50 ms (5 frames of 10 ms) without timing out is an E2E_Error; the rig's E2E state machine already tolerates single lost or corrupted frames"
+  source: "chosen: a message invalid (E2E, range) for 50 ms (5 frames of 10 ms) without timing out is an
+    E2E_Error; the rig's E2E state machine already tolerates single lost or corrupted frames"
 max_speed_rate_kmh_per_s:
   value: 60.0
   unit: "km/h/s"
-  source: "chosen: a ground-speed change faster than 60 km/h/s (16.7 m/s^2, 1.9 g) between two received values is beyond physics: traction (mu_r 0.9, Table II) and brakes cannot exceed ~1 g"
+  source: "chosen: a ground-speed change faster than 60 km/h/s (16.7 m/s^2, 1.9 g) between two received values
+    is
+    beyond physics: traction (mu_r 0.9, Table II) and brakes cannot exceed ~1 g"
 speed_frame_period_s:
   value: 0.01
   unit: "s"
-  source: "dbc/tractor_hev.dbc: RIG_TractorVehicle every 10 ms (GenMsgCycleTime); the ground-speed rate is taken over the time since the value last changed, at most two frame periods"
+  source: "dbc/tractor_hev.dbc: RIG_TractorVehicle every 10 ms (GenMsgCycleTime); the ground-speed rate is
+    taken
+    over the time since the value last changed, at most two frame periods"
 plausibility_tolerance_rpm:
   value: 200.0
   unit: "r/min"
-  source: "chosen: the motor's speed may differ from the speed the ground speed gives through the engaged gear by 200 r/min ..."
+  source: "chosen: the motor's speed may differ from the speed the ground speed gives through the engaged gear
+    by
+    200 r/min ..."
 plausibility_tolerance_frac:
   value: 0.15
   unit: "-"
@@ -230,4 +288,7 @@ plausibility_debounce_s:
 plausibility_settle_s:
   value: 0.3
   unit: "s"
-  source: "chosen: the motor-speed check starts 0.3 s after the motor was coupled to the wheels; both checks (also the ground-speed rate) are blanked 0.3 s after a gear change (Trans_Gear): the rig's ideal shift is an impact that moves the ground speed at once (1-2 upshift at 6 km/h: +1.5 km/h in 10 ms)"
+  source: "chosen: the motor-speed check starts 0.3 s after the motor was coupled to the wheels; both checks
+    (also
+    the ground-speed rate) are blanked 0.3 s after a gear change (Trans_Gear): the rig's ideal shift is an
+    impact that moves the ground speed at once (1-2 upshift at 6 km/h: +1.5 km/h in 10 ms)"
