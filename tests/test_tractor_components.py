@@ -35,6 +35,7 @@ RATIOS = {-1: 5.0, 0: 0.0, 1: 5.0, 2: 2.5, 3: 1.5, 4: 1.0, 5: 0.5}  # eq 3.7
 UP_KPH = {1: 10.0, 2: 25.0, 3: 35.0, 4: 45.0}  # eq 3.8 up threshold (5th: 75 is its maximum speed)
 DOWN_KPH = {2: 10.0, 3: 25.0, 4: 40.0, 5: 55.0}  # eq 3.8 down threshold, as printed
 BAND_KPH = 2.0  # transmission.yaml shift_hysteresis_kph
+DWELL_STEPS = 151  # transmission.yaml shift_dwell_s 1.5 s in 10 ms evaluations, and one
 FINAL_DRIVE = 5.9  # transmission.yaml final_drive_ratio
 
 
@@ -274,8 +275,12 @@ def test_converter_bad_curve_is_one_line_error() -> None:
 
 # ---------------------------------------------------------------- transmission
 
-def gearbox(**over: object) -> Transmission:
-    return Transmission(dict(over) if over else None)
+def gearbox(throttle_pct: float = 100.0, **over: object) -> Transmission:
+    """A transmission reset at ``throttle_pct``: its throttle filter starts there."""
+    m = Transmission(dict(over) if over else None)
+    m.inputs["throttle_demand_pct"] = throttle_pct
+    m.reset()
+    return m
 
 
 def drive(m: Transmission, v_kph: float, throttle_pct: float = 100.0, steps: int = 1) -> float:
@@ -342,7 +347,7 @@ def test_downshift_thresholds(g: int) -> None:
         drive(m, float(v))
     assert m.outputs["gear"] == g
     assert m.outputs["downshift_speed_kph"] == pytest.approx(expect)
-    assert drive(m, expect) == g
+    assert drive(m, expect, steps=DWELL_STEPS) == g  # past the dwell after the upshift into g
     assert drive(m, expect - 0.01) == g - 1
 
 
@@ -385,17 +390,22 @@ def test_part_throttle_shifts_earlier() -> None:
     """Up thresholds fall linearly with the throttle demand to 60 % of the printed ones at 0 %."""
     for throttle, factor in ((0.0, 0.6), (50.0, 0.8), (100.0, 1.0)):
         for g in (1, 2, 3, 4):
-            m = gearbox()
+            m = gearbox(throttle)
             for v in np.linspace(0.0, UP_KPH[g] * factor - 0.05, 200):
                 drive(m, float(v), throttle)
             assert m.outputs["gear"] == g
             assert m.outputs["upshift_speed_kph"] == pytest.approx(UP_KPH[g] * factor)
             assert drive(m, UP_KPH[g] * factor + 0.05, throttle) == g + 1
-    m = gearbox()
+    m = gearbox(0.0)
     for v in np.linspace(0.0, 9.0, 50):  # 2nd at light throttle, then a kick-down at 9 km/h
         drive(m, float(v), 0.0)
     assert m.outputs["gear"] == 2.0
-    assert drive(m, 7.5, 100.0) == 1.0  # full throttle: 2nd goes down below 8 km/h
+    drive(m, 7.5, 0.0, steps=DWELL_STEPS)  # past the dwell after the upshift
+    # full throttle: 2nd goes down below 8 km/h, when the filtered demand (time constant 0.5 s) has
+    # risen past 87.5 % (down(2) = 10 (0.6 + 0.4 theta) - 2 > 7.5): after 0.5 ln 8 = 1.04 s
+    gears = [drive(m, 7.5, 100.0) for _ in range(200)]
+    assert gears[-1] == 1.0
+    assert gears.index(1.0) * 0.01 == pytest.approx(0.5 * math.log(8.0), abs=0.015)
 
 
 def test_engaging_drive_at_speed_selects_the_gear_at_once() -> None:

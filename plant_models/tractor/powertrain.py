@@ -433,9 +433,10 @@ def couple(
                 )  # (3.1)
                 xs[XS_WIN] = xs[XS_WIN] + hc * t_in / j_in
         t += hc
-        # the shift logic every 10 ms, on the vehicle speed and the throttle demand
+        # the shift logic every 10 ms, on the vehicle speed, the throttle demand and the acceleration
         ut[tr.U_VEHICLE_SPEED] = xv[veh.X_SPEED] * KMH
         if (k0 + k + 1) % nt == 0:
+            ut[tr.U_ACCEL] = veh.acceleration(xv[veh.X_SPEED], uv, pv)  # for the upshift inhibit
             tr.advance(t, xt, ut, pt, ht, 1, wt)
             hold(xt, gear_limit)
         ys[YS_T_IN] = t_in
@@ -516,6 +517,7 @@ def set_inputs(
     um[mech.U_SYNCHRO] = synchro_position
     ut[tr.U_THROTTLE] = ice_throttle_pct
     ut[tr.U_SELECTOR] = gear_selector
+    ut[tr.U_LOAD_INHIBIT] = 1.0  # the TCU's upshift inhibit under load, on the vehicle acceleration
     uv[veh.U_BRAKE] = brake_pct
     uv[veh.U_GRADE] = grade_deg
     uv[veh.U_DRAWBAR_LOAD] = drawbar_load_kn

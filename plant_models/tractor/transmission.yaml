@@ -51,3 +51,35 @@ substep_s:
   value: 1.0e-2
   unit: "s"
   source: "seed 004 section 4: sample time Ts = 0.01 s, the period at which the shift logic is evaluated"
+# Shift-busyness control (the rig's TCU; transmission.py): without it the closed loop hunts 3<->4 and
+# 4<->5 while accelerating (the VCU's ICE speed loop moves the throttle after each shift and with it
+# the part-throttle thresholds) and 3<->4 / 1<->2 at full throttle on 10 % / 20 % grades at 44,000 lb
+# (the upshifted gear cannot hold the speed). Every automatic has such a control; the thesis' shifts
+# stay ideal and instantaneous, only the decision changes.
+shift_dwell_s:
+  value: 1.5
+  unit: "s"
+  source: "chosen: minimum time in a gear after a shift before a shift the other way (shifts the same way,
+    a kick-down or an acceleration through the gears, stay allowed); longer than the VCU's speed loop
+    needs to settle the throttle after a ratio step (~1 s), short enough that a real slow-down still
+    shifts down in time (44,000 lb at full load on 20 % loses 0.9 m/s^2: 4.9 km/h in 1.5 s)"
+shift_throttle_filter_s:
+  value: 0.5
+  unit: "s"
+  source: "chosen: time constant of the first-order low-pass on the throttle demand the shift map reads;
+    a throttle step after a shift moves the thresholds by 63 % only after 0.5 s (95 % at the end of the
+    dwell), so it cannot move the threshold back across the speed at once; a full kick-down (0 -> 100 %)
+    at 7.5 km/h in 2nd comes after 1.04 s. In configs/tractor.yaml either rule alone cuts the 95 gear
+    changes of 20 s to 7 (dwell alone: 11)"
+upshift_inhibit_throttle_pct:
+  value: 90.0
+  unit: "%"
+  source: "chosen: throttle demand (filtered) at or above which the upshift inhibit under load acts:
+    the driver (VCU) asks for nearly all the power"
+upshift_inhibit_accel_mps2:
+  value: 0.1
+  unit: "m/s^2"
+  source: "chosen: below this the vehicle is not accelerating (0.36 km/h per s): no upshift at high demand
+    (on 10 % at 44,000 lb 3rd reaches 35 km/h at 0.05 m/s^2 and 4th then loses 0.5 m/s^2); and a
+    downshift taken there holds the lower gear until the demand falls or the load has fallen by the
+    upper gear's deficit (on 20 % 2nd at 8 km/h loses 0.9 m/s^2, 1st gains 1.3: 1st holds the speed)"
