@@ -134,9 +134,9 @@ def test_table_iii_drawbar_pull() -> None:
 def test_grade_steady_speed_loss_at_full_power() -> None:
     """44,000 lb at full throttle (engine only) from 25 km/h for 100 s on 0 %, 10 % and 20 % grades
     (5.71 deg, 11.31 deg): the speed falls with the grade, and each grade's settled speed (the mean of
-    the last 40 s; the shift logic of eq 3.8 hunts between two gears there) lies below the speed the
-    engine's 303.5 kW x mu_r can hold against the load and above a tenth of it. On the flat the tractor
-    is still accelerating past 45 km/h in 5th."""
+    the last 40 s; the TCU's upshift inhibit under load keeps the gear that holds the speed, see
+    tests/test_tractor_shifts.py) lies below the speed the engine's 303.5 kW x mu_r can hold against the
+    load and above a tenth of it. On the flat the tractor is still accelerating past 45 km/h in 5th."""
     settled = {}
     for grade_pct in (0.0, 10.0, 20.0):
         beta = math.atan(grade_pct / 100.0)
@@ -160,8 +160,8 @@ def test_grade_steady_speed_loss_at_full_power() -> None:
         assert p.outputs["engine_running"] == 1.0
     assert settled[0.0] > 45.0
     assert settled[0.0] > settled[10.0] + 5.0 > settled[20.0] + 10.0
-    assert 25.0 < settled[10.0] < 45.0  # 3rd/4th
-    assert 5.0 < settled[20.0] < 20.0  # 1st/2nd: 2nd alone gives 40 kN < 41.3 kN of load
+    assert 25.0 < settled[10.0] < 45.0  # 3rd (4th cannot hold 35 km/h)
+    assert 5.0 < settled[20.0] < 20.0  # 1st: 2nd alone gives 40 kN < 41.3 kN of load
 
 
 def test_energy_balance() -> None:
