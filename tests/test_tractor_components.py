@@ -425,3 +425,7 @@ def test_transmission_bad_params_are_one_line_errors() -> None:
         gearbox(upshift_speeds_kph=[-30.0, 0.0, 10.0, 25.0, 20.0, 45.0, 75.0])
     with pytest.raises(ConfigError, match=r'"shift_hysteresis_kph" greater than or equal to 0.01, but got 0'):
         gearbox(shift_hysteresis_kph=0.0)
+    with pytest.raises(ConfigError, match=r'"shift_dwell_s" greater than or equal to 0.0, but got -1.0'):
+        gearbox(shift_dwell_s=-1.0)
+    with pytest.raises(ConfigError, match=r'"upshift_inhibit_throttle_pct" less than or equal to 100'):
+        gearbox(upshift_inhibit_throttle_pct=120.0)
