@@ -23,6 +23,7 @@ import bench_fhev  # noqa: E402
 import bench_log  # noqa: E402
 import bench_loop  # noqa: E402
 import bench_replay  # noqa: E402
+import bench_tractor  # noqa: E402
 
 
 def main() -> None:
@@ -30,7 +31,8 @@ def main() -> None:
     benches = [("codec vs cantools (strict)", bench_codec), ("MCAP logging", bench_log),
                ("loop lateness at 1 kHz (wall clock)", bench_loop),
                ("FHEV plant speed and start-up", bench_fhev),
-               ("EMFS plant speed and loop lateness", bench_emfs)]
+               ("EMFS plant speed and loop lateness", bench_emfs),
+               ("tractor plant and closed-loop speed", bench_tractor)]
     if "--replay" in sys.argv:
         benches.append(("replay emission error at 2 kHz (udp_multicast, kernel stamps)", bench_replay))
     for title, module in benches:
