@@ -13,10 +13,17 @@ How each is measured here, on ``RIG_TractorVehicle.Veh_GroundSpeed`` as the VCU 
   its integral time Kp/Ki = 275 s is far longer than the run);
 - rise time: from 10 % to 90 % of the change ``v_f - v_0``, ``v_0`` the speed at the step (10 s);
 - settling time: from the step to the last time the speed is outside +-2 % of ``v_f``.
+
+The ICE speed PI over CAN (issue 14, defect: with the thesis' Kp 0.02 / Ki 0.01 read as throttle
+fraction per r/min it limit-cycled 0 <-> 72 % every 60 ms at 10-14 s and 1-2 s): the throttle as the
+VCU sends it (``vcu.ice_throttle_pct``), its total variation (the sum of |changes| per 10 ms frame, in
+%) in the launch (1-2 s) and the step (10-14 s) and its peak-to-peak at steady 60 km/h (16-20 s:
+15-16 s holds the Cruise entry, where the generator's load raises the throttle from ~20 to ~43 %).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -65,9 +72,18 @@ def measure(speed: list[tuple[float, float]], duration_s: float) -> StepResponse
     return StepResponse(v0, vf, t90 - t10, last_out - STEP_AT_S, (DEMAND_KMH - vf) / DEMAND_KMH)
 
 
+# the ICE loop's bounds; the head before the fix (x 1 per r/min) measured: total variation 1578 % (1-2 s),
+# 8205 % (10-14 s), 279 % (15-20 s), peak-to-peak 10.3 % (16-20 s); after (x 0.3): 157, 123, 79 %; 4.5 %
+THROTTLE_TV_LAUNCH_MAX_PCT = 400.0  # 1-2 s
+THROTTLE_TV_STEP_MAX_PCT = 400.0  # 10-14 s: the step needs ~0 -> 100 -> 40 %, a few hundred at most
+THROTTLE_TV_STEADY_MAX_PCT = 150.0  # 15-20 s
+THROTTLE_P2P_STEADY_MAX_PCT = 7.0  # 16-20 s at 60 km/h
+
+
 @dataclass(frozen=True)
 class Run:
     speed: list[tuple[float, float]]  # (t [s] from the start, Veh_GroundSpeed [km/h])
+    throttle: list[tuple[float, float]]  # (t [s], vcu.ice_throttle_pct [%])
     events: list[str]  # the VCU's model events
     stopped_by: str
     duration_s: float
@@ -84,8 +100,38 @@ def run() -> Run:
     records = [r for r in sink.signal_records if r.name == "RIG_TractorVehicle"]
     t0 = records[0].log_ns
     speed = [((r.log_ns - t0) / 1e9, float(r.values["Veh_GroundSpeed"])) for r in records]
+    throttle = [
+        ((r.log_ns - t0) / 1e9, float(r.values["ice_throttle_pct"]))
+        for r in sink.node_records
+        if r.name == "vcu" and "ice_throttle_pct" in r.values
+    ]
     events = [e.text for e in sink.events if e.kind == "model"]
-    return Run(speed, events, result.stats.stopped_by, float(doc["duration_s"]))
+    return Run(speed, throttle, events, result.stats.stopped_by, float(doc["duration_s"]))
+
+
+def window(series: list[tuple[float, float]], t0: float, t1: float) -> list[float]:
+    return [v for t, v in series if t0 <= t <= t1]
+
+
+def total_variation(values: list[float]) -> float:
+    return sum(abs(b - a) for a, b in itertools.pairwise(values))
+
+
+def test_ice_speed_pi_has_no_limit_cycle_over_can(run: Run) -> None:
+    launch = total_variation(window(run.throttle, 1.0, 2.0))
+    step = total_variation(window(run.throttle, 10.0, 14.0))
+    steady_tv = total_variation(window(run.throttle, 15.0, 20.0))
+    steady = window(run.throttle, 16.0, 20.0)
+    p2p = max(steady) - min(steady)
+    print(
+        f"\nthrottle total variation: {launch:.0f} % (1-2 s), {step:.0f} % (10-14 s), {steady_tv:.0f} % "
+        f"(15-20 s); peak-to-peak {p2p:.1f} % (16-20 s)"
+    )
+    assert len(steady) > 300
+    assert launch < THROTTLE_TV_LAUNCH_MAX_PCT
+    assert step < THROTTLE_TV_STEP_MAX_PCT
+    assert steady_tv < THROTTLE_TV_STEADY_MAX_PCT
+    assert p2p < THROTTLE_P2P_STEADY_MAX_PCT
 
 
 def test_the_loop_closes_without_a_safe_state(run: Run) -> None:

@@ -346,7 +346,8 @@ def test_ice_and_generator_pi_gains() -> None:
     b.vcu.gen_pi.reset()
     # ICE: 10 r/min below the 900 r/min park speed; generator: 10 r/min above 4 x 800 r/min
     out = b.run(0.01, ice_speed_rpm=890.0, mg_speed_rpm=-3210.0)
-    assert out["ice_throttle_pct"] == pytest.approx(100.0 * (0.02 * 10.0 + 0.01 * 10.0 * DT), rel=1e-9)
+    e_ice = 10.0 * 0.3  # the error in the PI's unit: r/min x ice_error_per_rpm (vcu.yaml)
+    assert out["ice_throttle_pct"] == pytest.approx(100.0 * (0.02 * e_ice + 0.01 * e_ice * DT), rel=1e-9)
     e_v = 10.0 * 100.0 / 10000.0
     assert out["mg_gen_torque_nm"] == pytest.approx((10.0 * e_v + 3.0 * e_v * DT) * 4.0, rel=1e-9)
 

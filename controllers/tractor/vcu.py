@@ -36,8 +36,8 @@ e) **generator PI** (sec. 3.1.5, figs 3.8-3.9): |rotor speed| against ``4 x gene
 f) **M/G switch** (sec. 3.1.6, fig. 3.10): ``MG_ModeRequest`` (Motor / Generator / Off), synchroniser
    B (Motor: gear C to the wheels; Generator: gear A from the engine), motor clutch, TC lock-up;
 g) **ICE controller** (sec. 3.1.7, figs 3.11-3.12): enable (Run), speed demand (a little above idle
-   in ParkCharge), ICE speed PI (Kp 0.02, Ki 0.01: error in r/min, output the throttle fraction 0..1),
-   throttle 0..100 %.
+   in ParkCharge), ICE speed PI (Kp 0.02, Ki 0.01 on the error in r/min x ``ice_error_per_rpm``
+   0.3, output the throttle fraction 0..1; see vcu.yaml), throttle 0..100 %.
 
 Gear request: a range (``Trans_GearRequest``): Drive for a forward speed demand, Reverse for a
 negative one (taken at standstill), Neutral in Brake and ParkCharge ("the transmission clutch
@@ -246,6 +246,7 @@ class TractorVCU(Model):
         self.park_rpm = n("park_charge_engine_speed_rpm", minimum=self.idle_rpm)
         self.ice_kp = n("ice_kp", **pos)
         self.ice_ki = n("ice_ki", **pos)
+        self.ice_error_per_rpm = n("ice_error_per_rpm", minimum=1e-6)
         self.crank_rpm = n("crank_speed_rpm", minimum=self.start_rpm)
         self.crank_timeout = n("crank_timeout_s", minimum=0.1)
         self.crank_retry = n("crank_retry_s", **pos)
@@ -526,9 +527,11 @@ class TractorVCU(Model):
         return self.motor_pi.step(err_v, 0.0, dt) * NM_PER_V
 
     def _ice(self, dt: float, demand_rpm: float) -> float:
-        """ICE speed PI (sec. 3.1.7): throttle [%] for the engine speed demand [r/min]."""
+        """ICE speed PI (sec. 3.1.7): throttle [%] for the engine speed demand [r/min]; the error is
+        converted to the unit of the thesis' gains by ``ice_error_per_rpm`` (see vcu.yaml)."""
         self.ice_demand_rpm = demand_rpm
-        return 100.0 * self.ice_pi.step(demand_rpm - self.inputs["ice_speed_rpm"], 0.0, dt)
+        err = (demand_rpm - self.inputs["ice_speed_rpm"]) * self.ice_error_per_rpm
+        return 100.0 * self.ice_pi.step(err, 0.0, dt)
 
     def _crank(self, t: float, dt: float, out: dict[str, float]) -> None:
         """The motor starts the engine through gear A (synchroniser at Generator, negative rotor torque)."""

@@ -131,13 +131,25 @@ park_charge_engine_speed_rpm:
     idle, so that the generator (enabled above 800 r/min) loads the engine"
 ice_kp:
   value: 0.02
-  unit: "1/(r/min)"
-  source: "seed 004 sec. 4: Control ICE Kp = 0.02 (thesis units taken as: error in r/min, output the throttle
-    fraction 0..1, fig. 3.11 'converted into throttle opening fraction')"
+  unit: "1/unit"
+  source: "seed 004 sec. 4: Control ICE Kp = 0.02 (thesis units; the error is r/min x ice_error_per_rpm,
+    the output the throttle fraction 0..1, fig. 3.11 'converted into throttle opening fraction')"
 ice_ki:
   value: 0.01
-  unit: "1/(r/min s)"
+  unit: "1/(unit s)"
   source: "seed 004 sec. 4: Control ICE Ki = 0.01 (units as ice_kp)"
+ice_error_per_rpm:
+  value: 0.3
+  unit: "1/(r/min)"
+  source: "chosen: the conversion of the thesis' units (fig. 3.11: the PI's control signal is 'converted
+    into throttle opening fraction', the conversion not printed): the PI's error is the speed error in
+    r/min x 0.3, so that the throttle is 0.006 per r/min (P) and 0.003 per r/min s (I). Read as
+    throttle fraction per r/min (x 1), the loop (1500 Nm of throttle authority on J_eng ~2.5 kg m^2)
+    crosses over at ~115 rad/s, beyond what 1-2 frames of 10 ms CAN delay (~25 ms) allow: it
+    limit-cycled 0 <-> 72 % every 60 ms. x 0.3 crosses over at ~34 rad/s (phase margin ~40 deg at 25 ms);
+    x pi/30 (rad/s, ~12 rad/s) is stable too but lets the engine speed lag its demand so far that the
+    speed loop rings after the step (throttle 46 % peak-to-peak at 15-20 s vs 13 %; 4 % vs 4.5 % in
+    16-20 s). tests/test_tractor_closed_loop.py"
 crank_speed_rpm:
   value: 700.0
   unit: "r/min"
