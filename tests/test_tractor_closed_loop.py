@@ -39,6 +39,7 @@ from rig.sinks import MemorySink
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "tractor.yaml"
+GRADE_CONFIG = ROOT / "configs" / "tractor_grade.yaml"
 
 THESIS_RISE_S = 3.12  # seed 004 sec. 4 a
 THESIS_SETTLING_S = 3.6
@@ -166,3 +167,102 @@ def test_measure_on_a_known_response() -> None:
     assert r.rise_s == pytest.approx(0.8 * 3.9, abs=0.011)
     assert r.settling_s == pytest.approx(14.4 - 0.02 * 58.68 / rate - STEP_AT_S, abs=0.011)
     assert r.steady_state_error == pytest.approx(0.022)
+
+
+# ------------------------------------------------------------------ grade effect (sec. 4, fig. 4.6)
+# configs/tractor_grade.yaml: 44,000 lb, 25 km/h demanded, the grade 0 -> 10 % from 30 to 35 s; the 20 %
+# case and 60,000 lb are the same run with the road profile / mass changed. The thesis' sentences:
+# "capable of maintaining the desired constant speed of 25 kmph after a slight decrease in the vehicle
+# speed up to the road grade of 10 %" -> the dip below 25 km/h after the grade starts is at most
+# GRADE_10_DIP_MAX_KMH and the speed is back within +-2 % of 25 km/h at the end (55-60 s);
+# "a reduction in the vehicle speed before attaining constant speed at the 20 %" -> a dip larger than
+# at 10 % (by GRADE_20_MORE_DIP_KMH at least), then the speed settled: within +-GRADE_20_BAND_KMH of its
+# mean over 45-60 s; "by increasing the weight ... to 60,000 pounds ... a significant decrease in the
+# vehicle speed at 20 %" -> its lowest speed within 10 s of the grade reaching 20 % (35-45 s) is
+# GRADE_60K_LOWER_KMH below the 44,000 lb one.
+GRADE_START_S = 30.0
+GRADE_FULL_S = 35.0
+GRADE_DEMAND_KMH = 25.0
+GRADE_10_DIP_MAX_KMH = 1.5  # "slight": 6 % of 25 km/h
+GRADE_RETURN_TOL = 0.02  # +-2 %
+GRADE_20_MORE_DIP_KMH = 0.5
+GRADE_20_BAND_KMH = 1.0  # +-4 % of 25 km/h
+GRADE_60K_LOWER_KMH = 5.0  # 20 % of 25 km/h
+MASS_60K_KG = 27216.0  # 60,000 lb
+
+
+@dataclass(frozen=True)
+class GradeRun:
+    speed: list[tuple[float, float]]  # (t [s], Veh_GroundSpeed [km/h])
+    events: list[str]
+    stopped_by: str
+
+
+def run_grade(grade_deg: float, mass_kg: float | None = None, duration_s: float = 60.0) -> GradeRun:
+    doc: dict[str, Any] = yaml.safe_load(GRADE_CONFIG.read_text())
+    doc["bus"] = "local:tractor_closed_loop_grade"
+    doc["duration_s"] = duration_s
+    road = doc["nodes"]["road"]["params"]["outputs"]["grade_deg"]
+    road["points"] = [[0, 0], [GRADE_START_S, 0], [GRADE_FULL_S, grade_deg]]
+    if mass_kg is not None:
+        doc["nodes"]["powertrain"]["params"]["vehicle.mass_kg"] = mass_kg
+    cfg = parse_config(doc, GRADE_CONFIG, yaml.safe_dump(doc))
+    sink = MemorySink()
+    with Rig(cfg, clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
+        result = rig.run(None)
+    records = [r for r in sink.signal_records if r.name == "RIG_TractorVehicle"]
+    t0 = records[0].log_ns
+    speed = [((r.log_ns - t0) / 1e9, float(r.values["Veh_GroundSpeed"])) for r in records]
+    events = [e.text for e in sink.events if e.kind == "model"]
+    return GradeRun(speed, events, result.stats.stopped_by)
+
+
+@pytest.fixture(scope="module")
+def grade_10() -> GradeRun:
+    return run_grade(math.degrees(math.atan(0.10)))
+
+
+@pytest.fixture(scope="module")
+def grade_20() -> GradeRun:
+    return run_grade(math.degrees(math.atan(0.20)))
+
+
+def dip_kmh(run: GradeRun) -> float:
+    return GRADE_DEMAND_KMH - min(window(run.speed, GRADE_START_S, run.speed[-1][0]))
+
+
+def test_grade_10_percent_slight_dip_then_25_kmh(grade_10: GradeRun) -> None:
+    assert grade_10.stopped_by == "duration"
+    assert not [e for e in grade_10.events if "SafeState" in e], grade_10.events
+    before = window(grade_10.speed, 25.0, GRADE_START_S)
+    end = window(grade_10.speed, 55.0, 60.0)
+    dip, v_end = dip_kmh(grade_10), sum(end) / len(end)
+    print(
+        f"\n10 %: {min(before):.2f}-{max(before):.2f} km/h before, dip {dip:.2f} km/h, "
+        f"{v_end:.2f} km/h at 55-60 s"
+    )
+    assert all(abs(v - GRADE_DEMAND_KMH) <= GRADE_RETURN_TOL * GRADE_DEMAND_KMH for v in before)  # cruising
+    assert 0.0 < dip <= GRADE_10_DIP_MAX_KMH
+    assert all(abs(v - GRADE_DEMAND_KMH) <= GRADE_RETURN_TOL * GRADE_DEMAND_KMH for v in end)
+
+
+def test_grade_20_percent_larger_dip_then_constant(grade_10: GradeRun, grade_20: GradeRun) -> None:
+    assert grade_20.stopped_by == "duration"
+    assert not [e for e in grade_20.events if "SafeState" in e], grade_20.events
+    tail = window(grade_20.speed, 45.0, 60.0)
+    mean = sum(tail) / len(tail)
+    print(
+        f"\n20 %: dip {dip_kmh(grade_20):.2f} km/h (10 %: {dip_kmh(grade_10):.2f}), 45-60 s "
+        f"{min(tail):.2f}-{max(tail):.2f} km/h, mean {mean:.2f}"
+    )
+    assert dip_kmh(grade_20) >= dip_kmh(grade_10) + GRADE_20_MORE_DIP_KMH
+    assert all(abs(v - mean) <= GRADE_20_BAND_KMH for v in tail)
+    assert mean < GRADE_DEMAND_KMH  # below the demand: the 20 % asks more than the power there is
+
+
+def test_grade_20_percent_at_60000_lb_is_significantly_slower(grade_20: GradeRun) -> None:
+    heavy = run_grade(math.degrees(math.atan(0.20)), MASS_60K_KG, duration_s=45.0)
+    low_44 = min(window(grade_20.speed, GRADE_FULL_S, 45.0))
+    low_60 = min(window(heavy.speed, GRADE_FULL_S, 45.0))
+    print(f"\n20 %, lowest speed 35-45 s: {low_44:.2f} km/h at 44,000 lb, {low_60:.2f} km/h at 60,000 lb")
+    assert low_60 <= low_44 - GRADE_60K_LOWER_KMH

@@ -278,6 +278,7 @@ def test_reverse_for_a_negative_speed_demand_at_standstill() -> None:
 def test_reverse_is_not_engaged_while_moving_forward() -> None:
     b = Bench()
     b.run(1.0, speed_demand_kmh=10.0, ground_speed_kmh=8.0)
+    engine_running(b)  # in Accelerate (else the motor would start the engine in Neutral)
     out = b.run(0.3, speed_demand_kmh=-5.0)
     assert out["gear_request"] == RANGE_DRIVE and out["accel_demand"] == 0.0
     out = b.run(1.0, ground_speed_kmh=0.0)
@@ -542,3 +543,37 @@ def test_outputs_clamped_to_the_dbc_range_when_a_demand_exceeds_it() -> None:
 
 def test_registered_as_a_rig_model() -> None:
     assert resolve_model("tractor.vcu", "test") is TractorVCU
+
+
+def test_flying_start_by_the_motor_when_a_drive_mode_needs_the_engine() -> None:
+    b = Bench()
+    b.run(0.2, speed_demand_kmh=20.0)
+    b.run(0.8, ground_speed_kmh=8.0)  # the motor launched it; Start -> Accelerate at 5 km/h
+    assert b.mode == ACCELERATE
+    out = b.run(0.05)
+    # the engine does not run: the motor cranks it through gear A, the tractor coasting in Neutral
+    assert out["synchro_position"] == SYNCHRO_GENERATOR and out["gear_request"] == RANGE_NEUTRAL
+    assert out["mg_mode"] == MG_MOTOR and out["mg_motor_torque_nm"] < 0.0 and out["ice_enable"] == 1.0
+    engine_running(b)
+    out = b.run(0.05)
+    assert out["gear_request"] == RANGE_DRIVE and out["synchro_position"] == SYNCHRO_MOTOR
+
+
+def test_converter_locks_for_power_and_the_throttle_follows_the_torque_share() -> None:
+    b = Bench()
+    to_accelerate(b, speed=20.0, demand=30.0)  # 10 km/h short at constant speed: a hill, a = 1
+    b.run(1.0, tc_speed_ratio=0.5)  # the speed buffer settles; the turbine (850 r/min) too slow to lock
+    assert b.vcu.outputs["tc_lockup"] == 0.0
+    out = b.run(0.5, tc_speed_ratio=0.7, ice_speed_rpm=1700.0)
+    assert out["accel_demand"] == 1.0 and out["tc_lockup"] == 0.0  # not yet: 1 s of high demand
+    out = b.run(0.6)
+    assert out["tc_lockup"] == 1.0
+    assert any(e.kind == "lockup" for e in b.events)
+    # torque control through the VCU's lug curve: the engine's share 0.8 x (1525 + 400) Nm at 1190 r/min
+    out = b.run(0.05, ice_speed_rpm=1190.0)
+    full = b.vcu.full_load.lookup(1190.0)
+    share = b.vcu.split.lookup(1.0)
+    expected = min(1.0, share * (1525.0 + 400.0) / full) * 100.0
+    assert out["ice_throttle_pct"] == pytest.approx(expected)
+    out = b.run(0.05, ice_speed_rpm=700.0)  # below lockup_release_engine_rpm (750)
+    assert out["tc_lockup"] == 0.0

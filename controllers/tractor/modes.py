@@ -15,7 +15,10 @@ VCU's calibration (``vcu.yaml``, marked "chosen") where it is silent:
   thresholds): Cruise -> Accelerate when the speed error ``|v_d| - |v|`` exceeds
   ``accelerate_error_kmh`` or the vehicle loses speed (``|v| - mean < -trend_kmh``, a hill: "high power
   requirement at the wheels"); Accelerate -> Cruise when the error is below ``cruise_error_kmh`` and
-  ``||v| - mean| <= trend_kmh`` (constant speed: "constant power is needed at the wheels").
+  ``||v| - mean| <= trend_kmh`` (constant speed: "constant power is needed at the wheels") and the
+  speed PI's output ``a`` below ``high_power_accel_demand``; Cruise -> Accelerate also when ``a``
+  reaches it with the error above ``cruise_error_kmh`` (a hill held at full power: "high power
+  requirement at the wheels").
 - **Brake**: from the brake pedal (``brake_on_pct``), left below ``brake_off_pct`` (hysteresis,
   chosen); the park switch while moving faster than ``park_max_speed_kmh`` brakes too (chosen: the
   tractor is stopped before it parks).
@@ -51,6 +54,7 @@ class ModeSettings:
     brake_on_pct: float  # brake pedal: Brake from this travel ...
     brake_off_pct: float  # ... left below this one
     park_max_speed_kmh: float  # ParkCharge only below this speed
+    high_power_accel_demand: float  # a at or above it: "high power requirement at the wheels" (Accelerate)
 
 
 @dataclass(frozen=True, slots=True)
@@ -64,6 +68,7 @@ class ModeInputs:
     park: bool
     soc_pct: float
     feedback_ok: bool  # no timeout, no E2E error, no implausible speed now (SafeState exit)
+    accel_demand: float = 0.0  # the speed PI's output a, 0..1
 
 
 @dataclass(frozen=True, slots=True)
@@ -186,8 +191,17 @@ class ModeLogic:
                 return self._go(
                     t, ACCELERATE, why, x, speed_error_kmh=round(err, 3), trend_kmh=round(trend, 3)
                 )
+            if x.accel_demand >= s.high_power_accel_demand and err > s.cruise_error_kmh:
+                why = f"high power: accel demand {x.accel_demand:.2f}, speed error {err:.2f} km/h"
+                return self._go(
+                    t, ACCELERATE, why, x, speed_error_kmh=round(err, 3), trend_kmh=round(trend, 3)
+                )
             return None
-        cruise = err < s.cruise_error_kmh and abs(trend) <= s.trend_kmh
+        cruise = (
+            err < s.cruise_error_kmh
+            and abs(trend) <= s.trend_kmh
+            and x.accel_demand < s.high_power_accel_demand
+        )
         new = CRUISE if cruise else ACCELERATE
         if new == current and not released:
             return None

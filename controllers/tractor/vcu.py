@@ -45,10 +45,10 @@ disengages in two cases, such as brake mode and park-charge mode", sec. 3.5), wh
 the engine, and in SafeState; the TCU (plant) picks the gear.
 
 Engine start: the engine "runs" (``ice_running``) once ``ICE_Speed`` >= 600 r/min with ``ICE_Torque``
-> 0 (fired) while enabled, and stops below 590 r/min (sec. 4 controller parameters). At standstill
-the motor starts it through gear A (TC locked, gear Neutral); when a drive mode needs it while the
-vehicle moves, the TC lock-up turns it with the driveline (chosen); a start that does not fire in
-``crank_timeout_s`` pauses ``crank_retry_s`` and tries again (an event of kind ``start``).
+> 0 (fired) while enabled, and stops below 590 r/min (sec. 4 controller parameters). The motor
+starts it through gear A (TC locked, gear Neutral), at standstill or, when a drive mode needs the
+engine while the vehicle rolls, as a flying start with the tractor coasting (chosen); a start that
+does not fire in ``crank_timeout_s`` pauses ``crank_retry_s`` and tries again (an event of kind ``start``).
 
 Start-up: until every input message has been received valid once, the VCU commands nothing (all
 outputs at their off values) and stays in Start; the rig's RX timeout catches a message that never comes.
@@ -216,6 +216,7 @@ class TractorVCU(Model):
             brake_on_pct=n("brake_on_pct", minimum=0.0, maximum=100.0),
             brake_off_pct=n("brake_off_pct", minimum=0.0, maximum=100.0),
             park_max_speed_kmh=n("park_max_speed_kmh", **pos),
+            high_power_accel_demand=n("high_power_accel_demand", minimum=0.0, maximum=1.0),
         )
         if self.settings.brake_off_pct > self.settings.brake_on_pct:
             raise ConfigError(
@@ -263,6 +264,7 @@ class TractorVCU(Model):
         self.cruise_stop_soc = n("cruise_charge_stop_soc_pct", minimum=0.0, maximum=100.0)
         self.park_stop_soc = n("park_charge_stop_soc_pct", minimum=0.0, maximum=100.0)
         self.charge_hyst = n("charge_restart_hysteresis_pct", **pos)
+        self.charge_max_a = n("cruise_charge_max_accel_demand", minimum=0.0, maximum=1.0)
         self.charge_power_frac = n("charge_power_fraction", minimum=0.0, maximum=1.0)
         fl = p.vector("engine_full_load_speed_rpm")
         self.full_load = Table1D(
@@ -277,6 +279,12 @@ class TractorVCU(Model):
         self.park_brake = n("park_brake_pct", minimum=0.0, maximum=100.0)
         self.safe_brake = n("safe_state_brake_pct", minimum=0.0, maximum=100.0)
         self.lockup_cruise = n("lockup_in_cruise", minimum=0.0, maximum=1.0) >= 0.5
+        self.lock_on = n("lockup_accel_demand_on", minimum=0.0, maximum=1.0)
+        self.lock_off = n("lockup_accel_demand_off", minimum=0.0, maximum=self.lock_on)
+        self.lock_delay = n("lockup_delay_s", **pos)
+        self.lock_trend = n("lockup_max_trend_kmh", **pos)
+        self.lock_min_rpm = n("lockup_min_engine_rpm", **pos)
+        self.lock_release_rpm = n("lockup_release_engine_rpm", maximum=self.lock_min_rpm, minimum=0.0)
         self.standstill = n("standstill_speed_kmh", **pos)
         # supervision
         self.e2e_debounce = n("e2e_debounce_s", **pos)
@@ -321,6 +329,9 @@ class TractorVCU(Model):
         self.a = 0.0
         self.v_c = 0.0
         self.ice_demand_rpm = 0.0
+        self.locked = False  # the converter locked for power (a hill, a load): torque control
+        self.lock_want_since = math.inf
+        self.lock_change_t = -math.inf
         self._out: dict[str, float] = {}
         self.outputs.update({k: port.default for k, port in self.OUTPUTS.items()})
 
@@ -361,6 +372,7 @@ class TractorVCU(Model):
                 self.park,
                 u["soc_pct"],
                 fault is None and self._feedback_healthy(),
+                self.a,
             )
             self._event(self.logic.update(t, x))
         self._control(t, dt)
@@ -422,7 +434,8 @@ class TractorVCU(Model):
         gear = round(u["gear"])
         if u["tcu_valid"] >= 0.5 and gear != self.gear_seen:
             self.gear_seen, self.shift_t = gear, t
-        blanked = t - self.shift_t < self.plaus_settle
+        # the converter's lock-up (commanded here) is an impact of the same kind
+        blanked = t - max(self.shift_t, self.lock_change_t) < self.plaus_settle
         # ground-speed jump beyond physics, between two received values
         if u["vehicle_valid"] >= 0.5:
             z = u["ground_speed_kmh"]
@@ -568,14 +581,60 @@ class TractorVCU(Model):
             dt, -GEAR_A_RATIO * self.crank_rpm, -CONTROL_V * NM_PER_V, 0.0
         )
 
+    def _lockup(self, t: float, drive: bool) -> None:
+        """Power lock-up ("the lock-up clutch of the torque converter ... engages according to the power
+        requirement at wheels", sec. 1): locked once the speed PI has asked at least
+        ``lockup_accel_demand_on`` for ``lockup_delay_s`` without the speed rising by more than
+        ``lockup_max_trend_kmh`` over the speed buffer (a hill or a load, not an acceleration), with
+        the turbine at ``lockup_min_engine_rpm`` or more; released below ``lockup_accel_demand_off``,
+        below ``lockup_release_engine_rpm`` and outside Accelerate / Cruise (chosen, vcu.yaml)."""
+        u = self.inputs
+        n = u["ice_speed_rpm"]
+        if self.locked and not (
+            drive and self.ice_running and self.a >= self.lock_off and n >= self.lock_release_rpm
+        ):
+            self.locked, self.lock_want_since, self.lock_change_t = False, math.inf, t
+            return
+        if self.locked or not (drive and self.ice_running):
+            return
+        turbine = u["tc_speed_ratio"] * n
+        want = (
+            self.a >= self.lock_on
+            and abs(self.v) - abs(self.buffer_mean()) <= self.lock_trend
+            and turbine >= self.lock_min_rpm
+        )
+        if not want:
+            self.lock_want_since = math.inf
+            return
+        if math.isinf(self.lock_want_since):
+            self.lock_want_since = t
+        if t - self.lock_want_since >= self.lock_delay - 1e-9:
+            self.locked, self.lock_change_t = True, t
+            self.pending_events.append(
+                ModelEvent(
+                    t,
+                    "lockup",
+                    f"converter locked for power: accel demand {self.a:.2f}, engine {n:.0f} r/min, "
+                    f"turbine {turbine:.0f} r/min",
+                    {"accel_demand": round(self.a, 3), "ice_speed_rpm": round(n, 1)},
+                )
+            )
+
     def _drive_engine(self, dt: float, engine_fraction: float, out: dict[str, float]) -> None:
         """The engine's share: ICE enable and speed demand from its torque fraction (0..1), throttle PI;
-        an engine that does not run yet is turned by the driveline through the locked converter."""
+        with the converter locked for power the engine speed is the driveline's, so the throttle is the
+        torque share through the lug curve (the VCU's ``engine_full_load_*``): torque control."""
         out["ice_enable"] = 1.0
-        demand = self.ice_demand.lookup(clamp(engine_fraction, 0.0, 1.0))
-        out["ice_throttle_pct"] = self._ice(dt, demand)
-        if not self.ice_running and abs(self.v) > self.standstill:
+        fraction = clamp(engine_fraction, 0.0, 1.0)
+        if self.locked:
+            n = self.inputs["ice_speed_rpm"]
+            self.ice_pi.reset()
+            self.ice_demand_rpm = n
+            full = max(self.full_load.lookup(n), 1.0)
+            out["ice_throttle_pct"] = 100.0 * clamp(fraction * self.engine_max_torque / full, 0.0, 1.0)
             out["tc_lockup"] = 1.0
+            return
+        out["ice_throttle_pct"] = self._ice(dt, self.ice_demand.lookup(fraction))
 
     def _control(self, t: float, dt: float) -> None:
         mode = self.logic.mode
@@ -602,6 +661,7 @@ class TractorVCU(Model):
         total = self.a * (self.engine_max_torque + m_avail)
         soc_ok = u["soc_pct"] > self.settings.start_soc_pct
         rotor_demand = self.rotor_rpm_at(self.v_demand, round(u["gear"]))
+        self._lockup(t, mode in (ACCELERATE, CRUISE))
         if mode == START:
             if self.ice_running:  # "... and ICE runs the vehicle"
                 self._drive_engine(dt, self.a, out)
@@ -610,11 +670,15 @@ class TractorVCU(Model):
             ):  # "the motor ... generates required torque to the wheel by using power from the battery"
                 out.update(synchro_position=SYNCHRO_MOTOR, motor_clutch=1.0, mg_mode=MG_MOTOR)
                 out["mg_motor_torque_nm"] = self._motor(dt, rotor_demand, 0.0, self.a * m_avail)
-            elif abs(self.v) <= self.standstill:  # "the motor gives an initial push to start the ICE"
+            else:  # "the motor gives an initial push to start the ICE" (at standstill, or rolling)
                 self._crank(t, dt, out)
                 cranking = True
-            else:  # moving on a low battery: the driveline turns the engine
-                self._drive_engine(dt, self.a, out)
+        elif mode in (ACCELERATE, CRUISE) and not self.ice_running:
+            # the engine is needed and does not run: the motor starts it through gear A, the tractor
+            # coasting in Neutral meanwhile (a flying start; chosen: the plant's lock-up clutch is an
+            # ideal impact, a bump start through it jolts the ground speed beyond plausibility)
+            self._crank(t, dt, out)
+            cranking = True
         elif mode == ACCELERATE:
             share = self.split.lookup(self.a)
             self._drive_engine(dt, share * total / self.engine_max_torque, out)
@@ -631,7 +695,8 @@ class TractorVCU(Model):
                 self.charging_cruise = False
             elif soc < self.cruise_stop_soc - self.charge_hyst:
                 self.charging_cruise = True
-            if self.charging_cruise:
+            if self.charging_cruise and self.a <= self.charge_max_a and not self.locked:
+                # "a maximum of 20 % power is drawn from the engine when low power is required at the wheel"
                 out.update(synchro_position=SYNCHRO_GENERATOR, motor_clutch=1.0, mg_mode=MG_GENERATOR)
                 out["mg_gen_torque_nm"] = self._generator(dt, self.cruise_stop_soc)
         elif mode == BRAKE:  # power sources: the motor off, the engine kept at idle; the master cylinder

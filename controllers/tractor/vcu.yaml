@@ -53,6 +53,12 @@ park_max_speed_kmh:
   value: 1.0
   unit: "km/h"
   source: "chosen: ParkCharge only at (near) standstill; the park switch at speed brakes first"
+high_power_accel_demand:
+  value: 0.97
+  unit: "-"
+  source: "chosen: the speed PI's output a at or above 0.97 is the 'high power requirement at the wheels'
+    of Accelerate (sec. 3.1.1): no Cruise while it lasts, Cruise -> Accelerate when it comes with a
+    speed error above cruise_error_kmh (a hill at full power)"
 standstill_speed_kmh:
   value: 0.5
   unit: "km/h"
@@ -223,6 +229,11 @@ charge_restart_hysteresis_pct:
   value: 2.0
   unit: "%"
   source: "chosen: Cruise charging stopped at its stop SOC restarts 2 % below it"
+cruise_charge_max_accel_demand:
+  value: 0.9
+  unit: "-"
+  source: "chosen: in Cruise the generator charges only while the speed PI asks a <= 0.9 and the converter is
+    not locked for power (sec. 3.1.3: the 20 % are drawn 'when low power is required at the wheel')"
 engine_full_load_speed_rpm:
   value: [600.0, 800.0, 1000.0, 1200.0, 1500.0, 1900.0, 2100.0, 2250.0, 2350.0]
   unit: "r/min"
@@ -254,6 +265,35 @@ lockup_in_cruise:
   source: "chosen: the converter stays open in Cruise (1 would lock it): the engine speed demand acts through
     the
     converter's curves; locked, the engine speed is the turbine's and the speed PI could not move it"
+lockup_accel_demand_on:
+  value: 0.95
+  unit: "-"
+  source: "chosen: the converter locks for power (sec. 1: 'the lock-up clutch ... engages according to the
+    power requirement at wheels') when the speed PI asks a >= 0.95 ...; the open converter of eqs.
+    3.2-3.4 passes at most ~62 % (its efficiency peak) and at 1700 r/min only ~500 Nm: 25 km/h up 10 %
+    at 44,000 lb needs ~165 kW at the wheels, 20 % ~287 kW (near the engine's 303.5 kW)"
+lockup_accel_demand_off:
+  value: 0.7
+  unit: "-"
+  source: "chosen: ... and releases when a falls below 0.7 (hysteresis)"
+lockup_delay_s:
+  value: 1.0
+  unit: "s"
+  source: "chosen: ... after a >= 0.95 for 1 s ..."
+lockup_max_trend_kmh:
+  value: 0.2
+  unit: "km/h"
+  source: "chosen: ... with the speed no more than 0.2 km/h above the speed buffer's mean (~0.5 s ago): a
+    hill or a load, not an acceleration (the 30 -> 60 km/h step stays on the converter)"
+lockup_min_engine_rpm:
+  value: 1000.0
+  unit: "r/min"
+  source: "chosen: ... and the turbine (the engine speed once locked) at 1000 r/min or more"
+lockup_release_engine_rpm:
+  value: 750.0
+  unit: "r/min"
+  source: "chosen: released when the locked engine falls below 750 r/min (above the 590 r/min stop; the
+    TCU's downshift under load raises it again: 60,000 lb up 20 % climbs locked in 1st)"
 # --- brakes --------------------------------------------------------------------------------------------
 park_brake_pct:
   value: 30.0
