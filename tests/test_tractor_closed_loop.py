@@ -32,6 +32,8 @@ from typing import Any
 import pytest
 import yaml
 
+from controllers.tractor.modes import CRUISE, START
+from controllers.tractor.vcu import SYNCHRO_GENERATOR
 from rig.clock import VirtualClock
 from rig.config import parse_config
 from rig.loop import Rig
@@ -40,6 +42,7 @@ from rig.sinks import MemorySink
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "tractor.yaml"
 GRADE_CONFIG = ROOT / "configs" / "tractor_grade.yaml"
+CYCLE_CONFIG = ROOT / "configs" / "tractor_drive_cycle.yaml"
 
 THESIS_RISE_S = 3.12  # seed 004 sec. 4 a
 THESIS_SETTLING_S = 3.6
@@ -266,3 +269,121 @@ def test_grade_20_percent_at_60000_lb_is_significantly_slower(grade_20: GradeRun
     low_60 = min(window(heavy.speed, GRADE_FULL_S, 45.0))
     print(f"\n20 %, lowest speed 35-45 s: {low_44:.2f} km/h at 44,000 lb, {low_60:.2f} km/h at 60,000 lb")
     assert low_60 <= low_44 - GRADE_60K_LOWER_KMH
+
+
+# ------------------------------------------------------------------ mode logic in the loop: drive cycle
+# configs/tractor_drive_cycle.yaml: ECE R15 (40 km/h top) at 44,000 lb from SOC 33 %, brake pedal in the
+# decelerations, park switch in the two long idles. Charge sustaining: SOC above 30 % throughout; every
+# mode entered (the VCU's mode events); the speed at the end of each cruise within CYCLE_CRUISE_TOL_KMH
+# of the demand. The engine start: the same cycle from SOC 28 % (20 s): the motor cranks the engine
+# through gear A (synchroniser Generator, negative rotor torque, gear Neutral) at standstill, the
+# engine fires at 600 r/min (the first fired sample at most one 10 ms crank step above it), then the
+# tractor drives off.
+CYCLE_SOC0_PCT = 33.0
+CYCLE_SOC_MIN_PCT = 30.0
+CYCLE_CRUISE_ENDS_S = (22.0, 84.0, 154.0, 175.0)  # 15, 32, 40, 35 km/h
+CYCLE_CRUISE_TOL_KMH = 1.0
+START_SOC0_PCT = 28.0
+FIRE_RPM = 600.0
+CRANK_STEP_MAX_RPM = 100.0  # 400 Nm x 4 on ~2.5 kg m^2: ~60 r/min per 10 ms
+
+
+@dataclass(frozen=True)
+class CycleRun:
+    t: list[float]  # [s]
+    plant: list[dict[str, float]]  # powertrain ports per 10 ms
+    vcu: list[dict[str, float]]  # vcu ports, same times
+    driver: list[dict[str, float]]
+    modes: list[tuple[float, str, str]]  # (t [s], from, to) of the VCU's mode events
+    stopped_by: str
+
+
+def run_cycle(soc0_pct: float, duration_s: float) -> CycleRun:
+    doc: dict[str, Any] = yaml.safe_load(CYCLE_CONFIG.read_text())
+    doc["bus"] = "local:tractor_closed_loop_cycle"
+    doc["duration_s"] = duration_s
+    doc["nodes"]["powertrain"]["params"]["battery.initial_soc_pct"] = soc0_pct
+    cfg = parse_config(doc, CYCLE_CONFIG, yaml.safe_dump(doc))
+    sink = MemorySink()
+    with Rig(cfg, clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
+        result = rig.run(None)
+    by_node: dict[str, dict[int, dict[str, float]]] = {"powertrain": {}, "vcu": {}, "driver": {}}
+    for r in sink.node_records:
+        if r.name in by_node:
+            by_node[r.name][r.log_ns] = {k: float(v) for k, v in r.values.items()}
+    stamps = sorted(set(by_node["powertrain"]) & set(by_node["vcu"]) & set(by_node["driver"]))
+    t0 = stamps[0]
+    modes = [
+        ((e.log_ns - t0) / 1e9, str(e.fields["from"]), str(e.fields["to"]))
+        for e in sink.events
+        if e.kind == "model" and "from" in e.fields and "to" in e.fields
+    ]
+    return CycleRun(
+        [(ns - t0) / 1e9 for ns in stamps],
+        [by_node["powertrain"][ns] for ns in stamps],
+        [by_node["vcu"][ns] for ns in stamps],
+        [by_node["driver"][ns] for ns in stamps],
+        modes,
+        result.stats.stopped_by,
+    )
+
+
+@pytest.fixture(scope="module")
+def cycle() -> CycleRun:
+    return run_cycle(CYCLE_SOC0_PCT, 195.0)
+
+
+@pytest.fixture(scope="module")
+def low_soc_start() -> CycleRun:
+    return run_cycle(START_SOC0_PCT, 20.0)
+
+
+def test_drive_cycle_is_charge_sustaining(cycle: CycleRun) -> None:
+    soc = [p["soc_pct"] for p in cycle.plant]
+    print(f"\ndrive cycle: SOC {soc[0]:.2f} -> {soc[-1]:.2f} %, lowest {min(soc):.2f} %")
+    assert cycle.stopped_by == "duration" and cycle.t[-1] >= 194.9
+    assert min(soc) > CYCLE_SOC_MIN_PCT
+    assert soc[-1] > soc[0]  # sustained: the cycle ends with at least the charge it began with
+
+
+def test_drive_cycle_enters_every_mode_and_tracks_the_cruises(cycle: CycleRun) -> None:
+    entered = {to for _, _, to in cycle.modes}
+    print("\nmodes: " + ", ".join(f"{t:.1f} s {a} -> {b}" for t, a, b in cycle.modes))
+    assert {"Start", "Accelerate", "Cruise", "Brake", "ParkCharge"} <= entered
+    assert "SafeState" not in entered
+    for t_end in CYCLE_CRUISE_ENDS_S:
+        i = min(range(len(cycle.t)), key=lambda k: abs(cycle.t[k] - t_end))
+        v, demand = cycle.plant[i]["ground_speed_kmh"], cycle.driver[i]["speed_kmh"]
+        assert abs(v - demand) <= CYCLE_CRUISE_TOL_KMH, (t_end, v, demand)
+        assert round(cycle.vcu[i]["mode"]) == CRUISE
+
+
+def test_engine_start_by_the_motor_below_30_percent_soc(low_soc_start: CycleRun) -> None:
+    run = low_soc_start
+
+    def cranking(k: int) -> bool:
+        c, p = run.vcu[k], run.plant[k]
+        return (
+            c["synchro_position"] == SYNCHRO_GENERATOR
+            and c["mg_motor_torque_nm"] < 0.0
+            and c["gear_request"] == 0.0
+            and c["mode"] == START
+            and abs(p["ground_speed_kmh"]) < 0.5
+        )
+
+    fired = next(k for k in range(len(run.t)) if run.plant[k]["engine_running"] >= 0.5)
+    start = fired
+    while start > 0 and cranking(start - 1):
+        start -= 1
+    n_fire = run.plant[fired]["ice_speed_rpm"]
+    print(
+        f"\nlow-SOC start: cranking from {run.t[start]:.2f} s, fired at {run.t[fired]:.2f} s at "
+        f"{n_fire:.0f} r/min (before: {run.plant[fired - 1]['ice_speed_rpm']:.0f}), "
+        f"{run.plant[-1]['ground_speed_kmh']:.1f} km/h at {run.t[-1]:.0f} s"
+    )
+    assert fired - start >= 5, "the motor did not crank the engine before it fired"
+    assert run.plant[start]["soc_pct"] < 30.0
+    assert FIRE_RPM <= n_fire <= FIRE_RPM + CRANK_STEP_MAX_RPM
+    assert run.plant[fired - 1]["ice_speed_rpm"] < FIRE_RPM
+    assert max(p["ground_speed_kmh"] for p in run.plant[fired:]) > 10.0  # then the tractor drives
+    assert not [m for m in run.modes if m[2] == "SafeState"]

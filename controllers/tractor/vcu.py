@@ -265,6 +265,7 @@ class TractorVCU(Model):
         self.park_stop_soc = n("park_charge_stop_soc_pct", minimum=0.0, maximum=100.0)
         self.charge_hyst = n("charge_restart_hysteresis_pct", **pos)
         self.charge_max_a = n("cruise_charge_max_accel_demand", minimum=0.0, maximum=1.0)
+        self.motor_reserve = n("motor_soc_reserve_pct", minimum=0.0, maximum=50.0)
         self.charge_power_frac = n("charge_power_fraction", minimum=0.0, maximum=1.0)
         fl = p.vector("engine_full_load_speed_rpm")
         self.full_load = Table1D(
@@ -659,7 +660,8 @@ class TractorVCU(Model):
             self.speed_pi.reset()
         m_avail = clamp(u["mg_torque_available_nm"], 0.0, CONTROL_V * NM_PER_V)
         total = self.a * (self.engine_max_torque + m_avail)
-        soc_ok = u["soc_pct"] > self.settings.start_soc_pct
+        # the motor drives from the battery above the thesis' 30 % plus a reserve (charge sustaining)
+        soc_ok = u["soc_pct"] > self.settings.start_soc_pct + self.motor_reserve
         rotor_demand = self.rotor_rpm_at(self.v_demand, round(u["gear"]))
         self._lockup(t, mode in (ACCELERATE, CRUISE))
         if mode == START:

@@ -19,6 +19,12 @@ start_soc_pct:
   unit: "%"
   source: "seed 004 sec. 3.1.1: in Start the motor drives from the battery when SOC > 30 %, else it starts the
     engine; Accelerate uses the motor only above it too (chosen, so that SOC stays above 30 %)"
+motor_soc_reserve_pct:
+  value: 2.0
+  unit: "%"
+  source: "chosen: the motor drives (Start) and assists (Accelerate) only above start_soc_pct + 2 %, so
+    that a launch or an assist that begins just above 30 % ends above it too (charge sustaining: the
+    thesis' 'SOC% ... is always maintained at 30%', sec. 3); below it the motor starts the engine"
 start_exit_speed_kmh:
   value: 5.0
   unit: "km/h"
@@ -281,10 +287,11 @@ lockup_delay_s:
   unit: "s"
   source: "chosen: ... after a >= 0.95 for 1 s ..."
 lockup_max_trend_kmh:
-  value: 0.2
+  value: 1.0
   unit: "km/h"
-  source: "chosen: ... with the speed no more than 0.2 km/h above the speed buffer's mean (~0.5 s ago): a
-    hill or a load, not an acceleration (the 30 -> 60 km/h step stays on the converter)"
+  source: "chosen: ... with the speed no more than 1 km/h above the speed buffer's mean (~0.5 s ago, i.e.
+    at most ~0.55 m/s^2): a hill, a load or a heavy tractor's acceleration, not the light step response
+    of sec. 4 a (2200 kg, ~2 m/s^2: that one stays on the converter)"
 lockup_min_engine_rpm:
   value: 1000.0
   unit: "r/min"
