@@ -10,6 +10,12 @@ import uuid
 
 import pytest
 
+# numba compiles the plants for the "generic" x86-64 CPU in test runs (before any test module imports
+# numba): its in-tree cache then also serves the SocketCAN tests in the QEMU guest (-cpu max, ~20x
+# slower under TCG), which would otherwise compile every plant again (tests/socketcan/run-in-vm).
+# Subprocesses of the tests inherit it. Benchmarks and rig runs outside pytest keep the host's CPU.
+os.environ.setdefault("NUMBA_CPU_NAME", "generic")
+
 #: the malformed corpora are read by tests (test_bad_*.py, test_seq_file.py), never collected
 collect_ignore = ["bad_input"]
 
