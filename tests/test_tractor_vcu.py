@@ -562,7 +562,7 @@ def test_flying_start_by_the_motor_when_a_drive_mode_needs_the_engine() -> None:
 def test_converter_locks_for_power_and_the_throttle_follows_the_torque_share() -> None:
     b = Bench()
     to_accelerate(b, speed=20.0, demand=30.0)  # 10 km/h short at constant speed: a hill, a = 1
-    b.run(1.0, tc_speed_ratio=0.5)  # the speed buffer settles; the turbine (850 r/min) too slow to lock
+    b.run(1.0, tc_speed_ratio=0.4)  # the speed buffer settles; the turbine (600 r/min) too slow to lock
     assert b.vcu.outputs["tc_lockup"] == 0.0
     out = b.run(0.5, tc_speed_ratio=0.7, ice_speed_rpm=1700.0)
     assert out["accel_demand"] == 1.0 and out["tc_lockup"] == 0.0  # not yet: 1 s of high demand
@@ -575,5 +575,5 @@ def test_converter_locks_for_power_and_the_throttle_follows_the_torque_share() -
     share = b.vcu.split.lookup(1.0)
     expected = min(1.0, share * (1525.0 + 400.0) / full) * 100.0
     assert out["ice_throttle_pct"] == pytest.approx(expected)
-    out = b.run(0.05, ice_speed_rpm=700.0)  # below lockup_release_engine_rpm (750)
+    out = b.run(0.05, ice_speed_rpm=600.0)  # below lockup_release_engine_rpm (650)
     assert out["tc_lockup"] == 0.0

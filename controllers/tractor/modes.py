@@ -16,9 +16,10 @@ VCU's calibration (``vcu.yaml``, marked "chosen") where it is silent:
   ``accelerate_error_kmh`` or the vehicle loses speed (``|v| - mean < -trend_kmh``, a hill: "high power
   requirement at the wheels"); Accelerate -> Cruise when the error is below ``cruise_error_kmh`` and
   ``||v| - mean| <= trend_kmh`` (constant speed: "constant power is needed at the wheels") and the
-  speed PI's output ``a`` below ``high_power_accel_demand``; Cruise -> Accelerate also when ``a``
-  reaches it with the error above ``cruise_error_kmh`` (a hill held at full power: "high power
-  requirement at the wheels").
+  speed PI's output ``a`` below ``cruise_max_accel_demand`` for ``accelerate_min_s`` (no motor on /
+  off chatter at a hill); Cruise -> Accelerate also when ``a``
+  has stayed at ``high_power_accel_demand`` or more for ``high_power_s`` (a hill or a drawbar load at
+  full power: "high power requirement at the wheels"; the VCU's power lock-up comes first).
 - **Brake**: from the brake pedal (``brake_on_pct``), left below ``brake_off_pct`` (hysteresis,
   chosen); the park switch while moving faster than ``park_max_speed_kmh`` brakes too (chosen: the
   tractor is stopped before it parks).
@@ -32,6 +33,7 @@ Priority each mode-logic step: SafeState > park > brake > start / drive.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 # VCU_TractorStatus.VCU_OperatingMode
@@ -54,7 +56,10 @@ class ModeSettings:
     brake_on_pct: float  # brake pedal: Brake from this travel ...
     brake_off_pct: float  # ... left below this one
     park_max_speed_kmh: float  # ParkCharge only below this speed
-    high_power_accel_demand: float  # a at or above it: "high power requirement at the wheels" (Accelerate)
+    high_power_accel_demand: float  # a at or above it: "high power requirement at the wheels" ...
+    high_power_s: float  # ... for this long [s]: Cruise -> Accelerate
+    cruise_max_accel_demand: float  # Accelerate -> Cruise only below this a (hysteresis) ...
+    accelerate_min_s: float  # ... held for this long [s]
 
 
 @dataclass(frozen=True, slots=True)
@@ -68,7 +73,7 @@ class ModeInputs:
     park: bool
     soc_pct: float
     feedback_ok: bool  # no timeout, no E2E error, no implausible speed now (SafeState exit)
-    accel_demand: float = 0.0  # the speed PI's output a, 0..1
+    accel_demand: float = 0.0  # the speed PI's demand as a fraction of the engine's torque (>= 0)
 
 
 @dataclass(frozen=True, slots=True)
@@ -94,11 +99,15 @@ class ModeLogic:
         self.mode = START
         self.reason = REASON_NONE
         self.since_s = 0.0
+        self.high_since_s = math.inf  # since when a >= high_power_accel_demand
+        self.low_since_s = math.inf  # since when a < cruise_max_accel_demand
 
     def reset(self) -> None:
         self.mode = START
         self.reason = REASON_NONE
         self.since_s = 0.0
+        self.high_since_s = math.inf
+        self.low_since_s = math.inf
 
     def _go(self, t: float, new: int, why: str, x: ModeInputs | None, **extra: float | str) -> Transition:
         fields: dict[str, float | str] = {"from": MODE_NAMES[self.mode], "to": MODE_NAMES[new]}
@@ -130,6 +139,14 @@ class ModeLogic:
         """One mode-logic step: the transition taken, or None."""
         s = self.s
         v = abs(x.speed_kmh)
+        if x.accel_demand < s.high_power_accel_demand:
+            self.high_since_s = math.inf
+        elif math.isinf(self.high_since_s):
+            self.high_since_s = t
+        if x.accel_demand >= s.cruise_max_accel_demand:
+            self.low_since_s = math.inf
+        elif math.isinf(self.low_since_s):
+            self.low_since_s = t
         if self.mode == SAFE_STATE:
             if x.park and x.feedback_ok and v <= s.park_max_speed_kmh:
                 self.reason = REASON_NONE
@@ -191,8 +208,11 @@ class ModeLogic:
                 return self._go(
                     t, ACCELERATE, why, x, speed_error_kmh=round(err, 3), trend_kmh=round(trend, 3)
                 )
-            if x.accel_demand >= s.high_power_accel_demand and err > s.cruise_error_kmh:
-                why = f"high power: accel demand {x.accel_demand:.2f}, speed error {err:.2f} km/h"
+            if t - self.high_since_s >= s.high_power_s - 1e-9:
+                why = (
+                    f"high power: accel demand {x.accel_demand:.2f} for {t - self.high_since_s:.1f} s, "
+                    f"speed error {err:.2f} km/h"
+                )
                 return self._go(
                     t, ACCELERATE, why, x, speed_error_kmh=round(err, 3), trend_kmh=round(trend, 3)
                 )
@@ -200,7 +220,8 @@ class ModeLogic:
         cruise = (
             err < s.cruise_error_kmh
             and abs(trend) <= s.trend_kmh
-            and x.accel_demand < s.high_power_accel_demand
+            and x.accel_demand < s.cruise_max_accel_demand
+            and (current != ACCELERATE or t - self.low_since_s >= s.accelerate_min_s - 1e-9)
         )
         new = CRUISE if cruise else ACCELERATE
         if new == current and not released:

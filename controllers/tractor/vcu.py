@@ -39,6 +39,14 @@ g) **ICE controller** (sec. 3.1.7, figs 3.11-3.12): enable (Run), speed demand (
    in ParkCharge), ICE speed PI (Kp 0.02, Ki 0.01 on the error in r/min x ``ice_error_per_rpm``
    0.3, output the throttle fraction 0..1; see vcu.yaml), throttle 0..100 %.
 
+Power lock-up (chosen; sec. 1: "the lock-up clutch of the torque converter ... engages according to
+the power requirement at wheels"): the open converter of eqs. 3.2-3.4 passes at most ~500 Nm at the
+table's 1700 r/min, so a hill or a drawbar load at 44,000 lb needs the clutch locked: once the speed
+PI has asked ``lockup_accel_demand_on`` for ``lockup_delay_s`` without a light vehicle's
+acceleration, the converter locks and the ICE controller turns from speed to torque control, the
+throttle the engine's torque share through the VCU's lug curve (the engine speed is then the
+driveline's); in Cruise the generator charges only at low demand (``cruise_charge_max_accel_demand``).
+
 Gear request: a range (``Trans_GearRequest``): Drive for a forward speed demand, Reverse for a
 negative one (taken at standstill), Neutral in Brake and ParkCharge ("the transmission clutch
 disengages in two cases, such as brake mode and park-charge mode", sec. 3.5), while the motor starts
@@ -217,6 +225,9 @@ class TractorVCU(Model):
             brake_off_pct=n("brake_off_pct", minimum=0.0, maximum=100.0),
             park_max_speed_kmh=n("park_max_speed_kmh", **pos),
             high_power_accel_demand=n("high_power_accel_demand", minimum=0.0, maximum=1.0),
+            high_power_s=n("high_power_s", **pos),
+            cruise_max_accel_demand=n("cruise_max_accel_demand", minimum=0.0, maximum=1.0),
+            accelerate_min_s=n("accelerate_min_s", **pos),
         )
         if self.settings.brake_off_pct > self.settings.brake_on_pct:
             raise ConfigError(
@@ -373,11 +384,23 @@ class TractorVCU(Model):
                 self.park,
                 u["soc_pct"],
                 fault is None and self._feedback_healthy(),
-                self.a,
+                self._engine_demand(),
             )
             self._event(self.logic.update(t, x))
         self._control(t, dt)
         self._publish()
+
+    def _engine_demand(self) -> float:
+        """The speed PI's demand for the mode logic: with the converter locked for power ``a`` is a
+        torque, in Accelerate of the engine and the motor: as a fraction of the engine's alone,
+        ``a (T_e,max + T_m) / T_e,max``, so that Cruise (the engine alone) takes over at the same torque;
+        else ``a`` (on the open converter ``a`` sets an engine speed, not a torque)."""
+        if self.logic.mode != ACCELERATE or not self.locked:
+            return self.a
+        u = self.inputs
+        soc_ok = u["soc_pct"] > self.settings.start_soc_pct + self.motor_reserve
+        m_avail = clamp(u["mg_torque_available_nm"], 0.0, CONTROL_V * NM_PER_V) if soc_ok else 0.0
+        return self.a * (self.engine_max_torque + m_avail) / self.engine_max_torque
 
     def buffer_mean(self) -> float:
         """Mean of the speed buffer [km/h] (the thesis' ``y = mean(speed_buffer)``)."""
@@ -586,9 +609,10 @@ class TractorVCU(Model):
         """Power lock-up ("the lock-up clutch of the torque converter ... engages according to the power
         requirement at wheels", sec. 1): locked once the speed PI has asked at least
         ``lockup_accel_demand_on`` for ``lockup_delay_s`` without the speed rising by more than
-        ``lockup_max_trend_kmh`` over the speed buffer (a hill or a load, not an acceleration), with
-        the turbine at ``lockup_min_engine_rpm`` or more; released below ``lockup_accel_demand_off``,
-        below ``lockup_release_engine_rpm`` and outside Accelerate / Cruise (chosen, vcu.yaml)."""
+        ``lockup_max_trend_kmh`` over the speed buffer (a hill or a load, not a light acceleration),
+        with the turbine at ``lockup_min_engine_rpm`` or more; released below ``lockup_accel_demand_off``,
+        below ``lockup_release_engine_rpm`` and outside Accelerate / Cruise (chosen, vcu.yaml). The
+        rig's lock-up clutch is ideal (an impact): the speed plausibility is blanked after it."""
         u = self.inputs
         n = u["ice_speed_rpm"]
         if self.locked and not (
@@ -658,10 +682,11 @@ class TractorVCU(Model):
         else:
             self.a = 0.0
             self.speed_pi.reset()
-        m_avail = clamp(u["mg_torque_available_nm"], 0.0, CONTROL_V * NM_PER_V)
-        total = self.a * (self.engine_max_torque + m_avail)
-        # the motor drives from the battery above the thesis' 30 % plus a reserve (charge sustaining)
+        # the motor drives from the battery above the thesis' 30 % plus a reserve (charge sustaining);
+        # below it a is a fraction of the engine's torque alone
         soc_ok = u["soc_pct"] > self.settings.start_soc_pct + self.motor_reserve
+        m_avail = clamp(u["mg_torque_available_nm"], 0.0, CONTROL_V * NM_PER_V) if soc_ok else 0.0
+        total = self.a * (self.engine_max_torque + m_avail)
         rotor_demand = self.rotor_rpm_at(self.v_demand, round(u["gear"]))
         self._lockup(t, mode in (ACCELERATE, CRUISE))
         if mode == START:
@@ -682,7 +707,7 @@ class TractorVCU(Model):
             self._crank(t, dt, out)
             cranking = True
         elif mode == ACCELERATE:
-            share = self.split.lookup(self.a)
+            share = self.split.lookup(self.a) if soc_ok else 1.0  # no assist: the engine's alone
             self._drive_engine(dt, share * total / self.engine_max_torque, out)
             motor_cap = (1.0 - share) * total if soc_ok else 0.0
             out.update(synchro_position=SYNCHRO_MOTOR, motor_clutch=1.0, mg_mode=MG_MOTOR)

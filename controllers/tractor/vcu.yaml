@@ -63,8 +63,21 @@ high_power_accel_demand:
   value: 0.97
   unit: "-"
   source: "chosen: the speed PI's output a at or above 0.97 is the 'high power requirement at the wheels'
-    of Accelerate (sec. 3.1.1): no Cruise while it lasts, Cruise -> Accelerate when it comes with a
-    speed error above cruise_error_kmh (a hill at full power)"
+    of Accelerate (sec. 3.1.1) ..."
+high_power_s:
+  value: 0.5
+  unit: "s"
+  source: "chosen: ... held for 1.5 s: Cruise -> Accelerate, the motor's assist (a hill or a drawbar load at
+    full power), after the power lock-up (lockup_delay_s, 1 s) has had its chance"
+cruise_max_accel_demand:
+  value: 0.95
+  unit: "-"
+  source: "chosen: Accelerate -> Cruise only below a = 0.95; locked for power, a is a torque and counts as
+    a x (T_e + T_m) / T_e (in Cruise a stands for the engine alone: no torque step at the change) ..."
+accelerate_min_s:
+  value: 1.0
+  unit: "s"
+  source: "chosen: ... held for 1 s (no motor on / off chatter at a hill or a drawbar load)"
 standstill_speed_kmh:
   value: 0.5
   unit: "km/h"
@@ -272,16 +285,17 @@ lockup_in_cruise:
     the
     converter's curves; locked, the engine speed is the turbine's and the speed PI could not move it"
 lockup_accel_demand_on:
-  value: 0.95
+  value: 0.9
   unit: "-"
   source: "chosen: the converter locks for power (sec. 1: 'the lock-up clutch ... engages according to the
     power requirement at wheels') when the speed PI asks a >= 0.95 ...; the open converter of eqs.
     3.2-3.4 passes at most ~62 % (its efficiency peak) and at 1700 r/min only ~500 Nm: 25 km/h up 10 %
     at 44,000 lb needs ~165 kW at the wheels, 20 % ~287 kW (near the engine's 303.5 kW)"
 lockup_accel_demand_off:
-  value: 0.7
+  value: 0.3
   unit: "-"
-  source: "chosen: ... and releases when a falls below 0.7 (hysteresis)"
+  source: "chosen: ... and releases when a falls below 0.3 (hysteresis: locked, a is the torque demand and
+    regulates the speed; a locked full-throttle launch overshoots the demand and a dips to ~0.6)"
 lockup_delay_s:
   value: 1.0
   unit: "s"
@@ -293,14 +307,14 @@ lockup_max_trend_kmh:
     at most ~0.55 m/s^2): a hill, a load or a heavy tractor's acceleration, not the light step response
     of sec. 4 a (2200 kg, ~2 m/s^2: that one stays on the converter)"
 lockup_min_engine_rpm:
-  value: 1000.0
+  value: 800.0
   unit: "r/min"
-  source: "chosen: ... and the turbine (the engine speed once locked) at 1000 r/min or more"
+  source: "chosen: ... and the turbine (the engine speed once locked) at 800 r/min (idle) or more (7.81 km/h
+    in 1st turns it at 1220 r/min: a drawbar load that slows the tractor must still find it lockable)"
 lockup_release_engine_rpm:
-  value: 750.0
+  value: 650.0
   unit: "r/min"
-  source: "chosen: released when the locked engine falls below 750 r/min (above the 590 r/min stop; the
-    TCU's downshift under load raises it again: 60,000 lb up 20 % climbs locked in 1st)"
+  source: "chosen: released when the locked engine falls below 650 r/min (above the 590 r/min stop)"
 # --- brakes --------------------------------------------------------------------------------------------
 park_brake_pct:
   value: 30.0

@@ -4,9 +4,10 @@
 # of 25 kmph after a slight decrease in the vehicle speed up to the road grade of 10 %. There is a
 # reduction in the vehicle speed before attaining constant speed at the 20 %." Both grades: cruising
 # at 25 km/h +-2 % before the grade; from then on, every cycle, no stall (>= 21 km/h: a dip of at
-# most 4 km/h) and, at 10 %, a slight dip only (>= 23.5 km/h); a constant speed at the end
+# most 4 km/h) and, at 10 %, a slight dip only (>= 24 km/h); a constant speed at the end
 # (peak-to-peak <= 2 km/h over 50-60 s) and, at 10 %, back within +-2 % of 25 km/h (the measurement is
-# 0 at 20 %). Measured: lowest 23.84 / 21.84 km/h, 25.00 / ~24.1 km/h at the end. 60,000 lb:
+# 0 at 20 %). Measured: lowest 24.6 / 21.9 km/h; at 20 % the motor holds ~25 km/h until its SOC
+# reserve (~53 s), then the engine alone slowly loses speed (23.3 km/h at 60 s). 60,000 lb:
 # tests/test_tractor_closed_loop.py (the same checks from the road profile).
 name: tractor grade
 rig: ../../configs/tractor_grade.yaml
@@ -21,8 +22,8 @@ constraints:
   - {name: no safe state, condition: 'VCU_TractorStatus.VCU_OperatingMode != "SafeState"'}
   - {name: no timeouts, condition: "stats.timeouts == 0"}
   - {name: "no stall: >= 21 km/h", condition: "RIG_TractorVehicle.Veh_GroundSpeed >= 21"}
-  - name: "10 %: a slight dip only, >= 23.5 km/h"
-    condition: "RIG_TractorVehicle.Veh_GroundSpeed >= 23.5 or {grade_deg} > 6"
+  - name: "10 %: a slight dip only, >= 24 km/h"
+    condition: "RIG_TractorVehicle.Veh_GroundSpeed >= 24 or {grade_deg} > 6"
 steps:
   - measure: {name: cruising at 25 km/h, kind: max_error, over_s: 5, unit: km/h, high: 0.5,
               actual: RIG_TractorVehicle.Veh_GroundSpeed, reference: 25}

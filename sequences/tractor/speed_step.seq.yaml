@@ -14,7 +14,7 @@ constraints:
   - {name: no safe state, condition: 'VCU_TractorStatus.VCU_OperatingMode != "SafeState"'}
   - {name: no timeouts, condition: "stats.timeouts == 0"}
 steps:
-  - wait: 10
+  - wait_until: {condition: "RIG_TractorDriver.Drv_SpeedDemand > 45", timeout_s: 11}  # the step at 10 s
   - measure:
       over_s: 9
       measurements:
