@@ -278,7 +278,6 @@ def test_reverse_for_a_negative_speed_demand_at_standstill() -> None:
 def test_reverse_is_not_engaged_while_moving_forward() -> None:
     b = Bench()
     b.run(1.0, speed_demand_kmh=10.0, ground_speed_kmh=8.0)
-    engine_running(b)  # in Accelerate (else the motor would start the engine in Neutral)
     out = b.run(0.3, speed_demand_kmh=-5.0)
     assert out["gear_request"] == RANGE_DRIVE and out["accel_demand"] == 0.0
     out = b.run(1.0, ground_speed_kmh=0.0)
@@ -551,8 +550,9 @@ def test_flying_start_by_the_motor_when_a_drive_mode_needs_the_engine() -> None:
     b.run(0.8, ground_speed_kmh=8.0)  # the motor launched it; Start -> Accelerate at 5 km/h
     assert b.mode == ACCELERATE
     out = b.run(0.05)
-    # the engine does not run: the motor cranks it through gear A, the tractor coasting in Neutral
-    assert out["synchro_position"] == SYNCHRO_GENERATOR and out["gear_request"] == RANGE_NEUTRAL
+    # the engine does not run: the motor cranks it through gear A, the tractor coasting in its gear
+    assert out["synchro_position"] == SYNCHRO_GENERATOR and out["gear_request"] == RANGE_DRIVE
+    assert out["tc_lockup"] == 0.0  # no bump start through the lock-up clutch
     assert out["mg_mode"] == MG_MOTOR and out["mg_motor_torque_nm"] < 0.0 and out["ice_enable"] == 1.0
     engine_running(b)
     out = b.run(0.05)

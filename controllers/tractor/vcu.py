@@ -54,9 +54,9 @@ the engine, and in SafeState; the TCU (plant) picks the gear.
 
 Engine start: the engine "runs" (``ice_running``) once ``ICE_Speed`` >= 600 r/min with ``ICE_Torque``
 > 0 (fired) while enabled, and stops below 590 r/min (sec. 4 controller parameters). The motor
-starts it through gear A (TC locked, gear Neutral), at standstill or, when a drive mode needs the
-engine while the vehicle rolls, as a flying start with the tractor coasting (chosen); a start that
-does not fire in ``crank_timeout_s`` pauses ``crank_retry_s`` and tries again (an event of kind ``start``).
+starts it through gear A, at standstill (TC locked, gear Neutral) or, when a drive mode needs the
+engine while the vehicle rolls, as a flying start with the tractor coasting in gear on the open
+converter (chosen); a start that does not fire in ``crank_timeout_s`` pauses ``crank_retry_s`` and tries again (an event of kind ``start``).
 
 Start-up: until every input message has been received valid once, the VCU commands nothing (all
 outputs at their off values) and stays in Start; the rig's RX timeout catches a message that never comes.
@@ -702,9 +702,11 @@ class TractorVCU(Model):
                 cranking = True
         elif mode in (ACCELERATE, CRUISE) and not self.ice_running:
             # the engine is needed and does not run: the motor starts it through gear A, the tractor
-            # coasting in Neutral meanwhile (a flying start; chosen: the plant's lock-up clutch is an
-            # ideal impact, a bump start through it jolts the ground speed beyond plausibility)
+            # coasting in its gear on the open converter meanwhile (a flying start; chosen: the plant's
+            # lock-up clutch is an ideal impact, a bump start through it jolts the ground speed beyond
+            # plausibility, and Neutral would make the TCU shift down and up again)
             self._crank(t, dt, out)
+            out.update(tc_lockup=0.0, gear_request=float(self.range))
             cranking = True
         elif mode == ACCELERATE:
             share = self.split.lookup(self.a) if soc_ok else 1.0  # no assist: the engine's alone
