@@ -1,4 +1,6 @@
-"""The tractor VCU against the powertrain plant over CAN: the 30 -> 60 km/h step of seed 004 sec. 4 a.
+"""The tractor VCU against the powertrain plant over CAN: the three simulations of seed 004 sec. 4 (the
+30 -> 60 km/h step, the grade effect of fig. 4.6, a charge-sustaining drive cycle with every mode and the
+low-SOC engine start), each from its config in virtual time through rig.loop.Rig (one run per fixture).
 
 configs/tractor.yaml in virtual time (20 s, the driver profile 30 km/h, then 60 km/h at 10 s, the
 2200 kg of Table II). The thesis (sec. 4 a, "at Kp = 2.2 and Ki = 0.008"): rise time 3.12 s,
