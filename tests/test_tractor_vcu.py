@@ -30,6 +30,7 @@ from controllers.tractor.modes import (
     REASON_NONE,
     SAFE_STATE,
     START,
+    ModeInputs,
 )
 from controllers.tractor.vcu import (
     MG_GENERATOR,
@@ -577,3 +578,24 @@ def test_converter_locks_for_power_and_the_throttle_follows_the_torque_share() -
     assert out["ice_throttle_pct"] == pytest.approx(expected)
     out = b.run(0.05, ice_speed_rpm=600.0)  # below lockup_release_engine_rpm (650)
     assert out["tc_lockup"] == 0.0
+
+
+def test_mode_logic_high_power_accelerate_and_the_cruise_dwell() -> None:
+    """Cruise -> Accelerate once a >= 0.97 has lasted 0.5 s (a hill at full power); back to Cruise only
+    after a < 0.95 has lasted 1 s (vcu.yaml: high_power_*, cruise_max_accel_demand, accelerate_min_s)."""
+    logic = TractorVCU(None).logic
+    logic.mode = CRUISE
+
+    def step(t: float, a: float) -> None:
+        logic.update(t, ModeInputs(25.0, 25.5, 25.0, 0.0, False, 50.0, True, a))
+
+    step(0.0, 0.99)
+    step(0.4, 0.99)
+    assert logic.mode == CRUISE  # 0.4 s of high power: not yet
+    step(0.5, 0.99)
+    assert logic.mode == ACCELERATE
+    step(0.6, 0.90)  # the motor's assist lowers the demand at once ...
+    step(1.5, 0.90)
+    assert logic.mode == ACCELERATE  # ... Cruise only after 1 s of it
+    step(1.6, 0.90)
+    assert logic.mode == CRUISE
