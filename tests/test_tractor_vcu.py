@@ -446,6 +446,33 @@ def test_nothing_commanded_and_no_e2e_error_before_the_first_frames() -> None:
     assert out["mg_motor_torque_nm"] > 0.0  # all received: the motor drives
 
 
+FEEDBACK = ("driver", "vehicle", "ice", "mg", "bms", "tcu")
+
+
+def test_a_vcu_switched_on_before_the_bench_waits_for_its_messages() -> None:
+    """On a bench the VCU is often on the bus before the rig (another process, seconds later): the rig
+    reports ``$timeout`` for a message that has not come yet too. The VCU waits (``first_timeout_s``,
+    10 s) instead of latching SafeState; once everything has come it drives."""
+    b = Bench()
+    missing = {f"{m}_valid": 0.0 for m in FEEDBACK} | {f"{m}_timeout": 1.0 for m in FEEDBACK}
+    out = b.run(5.0, soc_pct=0.0, **missing)
+    assert b.mode == START and not b.transitions()
+    assert out["mg_motor_torque_nm"] == 0.0 and out["ice_enable"] == 0.0
+    healthy = {f"{m}_valid": 1.0 for m in FEEDBACK} | {f"{m}_timeout": 0.0 for m in FEEDBACK}
+    out = b.run(0.3, soc_pct=50.0, speed_demand_kmh=30.0, **healthy)
+    assert b.mode != SAFE_STATE and out["mg_motor_torque_nm"] > 0.0
+
+
+def test_a_message_never_received_is_a_feedback_timeout_after_first_timeout_s() -> None:
+    b = Bench()
+    out = b.run(9.9, speed_demand_kmh=30.0, tcu_valid=0.0, tcu_timeout=1.0)
+    assert b.mode == START and out["mg_motor_torque_nm"] == 0.0
+    out = b.run(0.2)
+    assert_safe(out, REASON_FEEDBACK_TIMEOUT)
+    ev = b.events[-1]
+    assert ev.kind == "mode" and 'message "TCU_Feedback" not received within 10 s of start-up' in ev.text
+
+
 def test_implausible_ground_speed_jump() -> None:
     b = Bench()
     to_accelerate(b)

@@ -89,3 +89,39 @@ def test_emfs_full_as_two_processes(tmp_path: Path) -> None:
     assert decu["fault"] == 0
     assert emfs["igv_true_mm"] == pytest.approx(10.0, abs=0.3)
     assert emfs["pts_true_mm"] == pytest.approx(35.0, abs=0.3)
+
+
+def test_tractor_plant_and_vcu_processes(tmp_path: Path) -> None:
+    """configs/tractor.yaml as two processes: the plant role (powertrain, driver, road) and the VCU,
+    as with a real VCU on the bench (`--role plant`). The VCU waits for every feedback message,
+    starts the tractor (Start -> Accelerate) and settles to the driver's 30 km/h (Cruise); its mode
+    transitions are in its own log, the speed in the plant's. RX timeouts widened 20x (a process on
+    a shared machine may be descheduled for tens of ms: the VCU would rightly go to SafeState)."""
+    import yaml
+
+    doc = yaml.safe_load((ROOT / "configs" / "tractor.yaml").read_text())
+    doc["dbc"] = [str(ROOT / "dbc" / "tractor_hev.dbc")]
+    doc["rx_timeout_factor"] = 20
+    doc["overrun"] = "catch_up"  # the values are compared by time: every cycle computed
+    cfg = tmp_path / "tractor.yaml"
+    cfg.write_text(yaml.safe_dump(doc))
+    common = ["--clock", "wall", "--bus", f"udp_multicast:{DEFAULT_GROUP}", "--duration", "8"]
+    plant_log, vcu_log = tmp_path / "plant.mcap", tmp_path / "vcu.mcap"
+    procs = run_in_netns(
+        [
+            [sys.executable, "-m", "rig", "run", str(cfg), "--role", "plant", *common, "--log", str(plant_log)],
+            [sys.executable, "-m", "rig", "run", str(cfg), "--role", "vcu", *common, "--log", str(vcu_log)],
+        ],
+        timeout=120,
+        cwd=str(ROOT),
+    )
+    for p in procs:
+        assert p.returncode == 0, p.stderr[-2000:]
+    modes = [m["text"] for _, _, m in iter_messages(vcu_log, ["/rig/events"]) if m["kind"] == "model"]
+    assert modes and modes[0].startswith("vcu: Start -> Accelerate"), modes
+    assert any("-> Cruise" in t for t in modes) and not any("SafeState" in t for t in modes), modes
+    plant = node_values_at(plant_log, "powertrain", 7.0)
+    assert plant["ground_speed_kmh"] == pytest.approx(30.0, abs=3.0)
+    for log in (plant_log, vcu_log):
+        counts = {c.topic: c.count for c in read_info(log).channels}
+        assert counts["/can/rx"] > 1000 and counts["/can/tx"] > 1000

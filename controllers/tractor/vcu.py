@@ -59,7 +59,9 @@ engine while the vehicle rolls, as a flying start with the tractor coasting in g
 converter (chosen); a start that does not fire in ``crank_timeout_s`` pauses ``crank_retry_s`` and tries again (an event of kind ``start``).
 
 Start-up: until every input message has been received valid once, the VCU commands nothing (all
-outputs at their off values) and stays in Start; the rig's RX timeout catches a message that never comes.
+outputs at their off values) and stays in Start. A message's timeout counts once it has been
+received; one not received within ``first_timeout_s`` of start-up is a FeedbackTimeout (AUTOSAR COM's
+first timeout: a VCU powered up before the rest of the bench waits for it instead of failing).
 
 Supervision (every VCU step, 10 ms; chosen where the thesis has none): a feedback timeout
 (``$timeout`` of any input message) -> FeedbackTimeout; ``$valid`` = 0 without timeout for
@@ -300,6 +302,7 @@ class TractorVCU(Model):
         self.standstill = n("standstill_speed_kmh", **pos)
         # supervision
         self.e2e_debounce = n("e2e_debounce_s", **pos)
+        self.first_timeout = n("first_timeout_s", minimum=0.1)
         self.max_rate = n("max_speed_rate_kmh_per_s", minimum=1.0)
         self.speed_frame_s = n("speed_frame_period_s", minimum=1e-3)
         self.plaus_rpm = n("plausibility_tolerance_rpm", **pos)
@@ -440,8 +443,15 @@ class TractorVCU(Model):
         """The first fault seen now: (SafeStateReason, why), or None."""
         u = self.inputs
         for name, valid, timeout in MESSAGE_PORTS:
-            if u[timeout] >= 0.5:
+            # a message's timeout counts once it has been received (the rig reports one for a message
+            # that has not come yet too: on a bench the ECU is often on the bus before the rig); one
+            # never received within first_timeout_s is a timeout of its own (AUTOSAR COM's first timeout)
+            if u[timeout] >= 0.5 and self.seen_valid[name]:
                 return REASON_FEEDBACK_TIMEOUT, f'message "{MESSAGES[name]}" timed out'
+            if not self.seen_valid[name] and u[valid] < 0.5 and t >= self.first_timeout - 1e-9:
+                return REASON_FEEDBACK_TIMEOUT, (
+                    f'message "{MESSAGES[name]}" not received within {self.first_timeout:g} s of start-up'
+                )
             if u[valid] >= 0.5:
                 self.seen_valid[name] = True
                 self.invalid_since[name] = math.inf
@@ -670,6 +680,8 @@ class TractorVCU(Model):
             for pi in (self.speed_pi, self.ice_pi, self.motor_pi, self.gen_pi):
                 pi.reset()
             out.update(mode=float(mode), speed_buffer_mean_kmh=self.buffer_mean())
+            if mode == SAFE_STATE:  # a message that never came (first_timeout_s): the safe state's brake
+                out.update(safe_state_reason=float(self.logic.reason), brake_pct=self.safe_brake)
             self._out = out
             return
         out["gear_request"] = float(self.range)

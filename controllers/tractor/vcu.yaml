@@ -327,6 +327,12 @@ safe_state_brake_pct:
     controlled
     stop, not a lock-up of the wheels), held at standstill"
 # --- supervision ---------------------------------------------------------------------------------------
+first_timeout_s:
+  value: 10.0
+  unit: "s"
+  source: "chosen: how long after start-up the VCU waits for each input message before a FeedbackTimeout
+    (AUTOSAR COM's first timeout); the feedback's own timeout counts only once a message has come, so a
+    VCU switched on before the plant or the driver's panel waits for them (a rig process starts in 1-10 s)"
 e2e_debounce_s:
   value: 0.05
   unit: "s"
