@@ -317,3 +317,26 @@ def test_a_substituted_expression_is_placed_where_it_is_written(tmp_path: Path) 
         run_case(plan, channel=f"seqbad{next(_channels)}")
     line = '  - wait_until: {condition: "EMFS_Fuel.FuelFlow > {lvl} and EMFS_Fuel.Nope < 1", timeout_s: 1}'
     assert str(err.value).startswith(f"{path}:4:{line.index('EMFS_Fuel.Nope') + 1}: unknown signal")
+
+
+NESTED = f"""\
+rig: {EMFS}
+parameters: {{pla: [20, 40]}}
+params:
+  operator:
+    outputs:
+      pla_deg: {{unit: deg, points: [[0, "{{pla}}"], [10, "{{pla}}"]]}}
+      run: {{unit: "-", interpolate: step, points: [[0, 0], [1, 1]]}}
+steps:
+  - wait: 0.5
+  - measure: {{name: pla, kind: value_at, equals: "{{pla}}", tolerance: 0.1, value: RIG_Operator.PowerLeverAngle}}
+"""
+
+
+def test_parameters_are_substituted_at_any_depth_of_node_params(tmp_path: Path) -> None:
+    """A profile's points are lists in lists: ``points: [[0, "{pla}"]]`` gets the grid's value (before,
+    the string reached the profile, which refused it: 'points must be [[t_s, value], ...]')."""
+    results = run(write(tmp_path, "nested.seq.yaml", NESTED))
+    assert [(r.record.id, r.record.verdict) for r in results] == [
+        ("nested[pla=20]", Verdict.PASS), ("nested[pla=40]", Verdict.PASS)], [r.record for r in results]
+    assert [r.record.measurements[0].value for r in results] == [pytest.approx(20.0), pytest.approx(40.0)]

@@ -698,7 +698,7 @@ class _Loader:
         doc = seq._doc.value
         p = _Parser(self, seq.path, point, stack, rig=seq.rig)
         node_params = tuple(
-            NodeParams(node, {k: p.value(v) for k, v in doc["params"].value[node].value.items()},
+            NodeParams(node, {k: p.substituted(v) for k, v in doc["params"].value[node].value.items()},
                        doc["params"].keys[node])
             for node in seq.params
         )
@@ -816,6 +816,15 @@ class _Parser:
         if isinstance(y.value, dict | list):
             return _plain(y)
         return y.value
+
+    def substituted(self, y: _Y) -> Any:
+        """The plain value of ``y`` with the parameters substituted in every string at any depth
+        (e.g. a profile's ``points: [[35, "{grade_deg}"]]`` in ``params``)."""
+        if isinstance(y.value, dict):
+            return {k: self.substituted(v) for k, v in y.value.items()}
+        if isinstance(y.value, list):
+            return [self.substituted(v) for v in y.value]
+        return self.value(y)
 
     def text(self, y: _Y, what: str) -> str:
         v = self.value(y)
