@@ -1,7 +1,8 @@
 # Plot layout of the parallel-hybrid tractor (seed 004, section 4 figs 4.1-4.5: vehicle speed vs
 # demand, engine and motor torque, engine and motor speed, SOC, torque to the final drive), drawn by
-# `rig plot LOG` for runs of tractor.yaml.
+# `rig plot LOG` for runs of tractor.yaml and of the configs listed below.
 # Schema: rig/plot.py (panels of title, quantity, series of ref "M.S|node:n.port", label, step, optional).
+configs: [tractor_grade.yaml, tractor_drive_cycle.yaml]
 panels:
   - title: Vehicle speed (fig. 4.1)
     quantity: speed

@@ -22,9 +22,9 @@ def test_every_shipped_sequence_passes(tmp_path: Path, capsys: pytest.CaptureFix
     junit = tmp_path / "junit.xml"
     assert main(["test", str(SEQUENCES), "--junit", str(junit), "-q"]) == 0, capsys.readouterr().out
     out = capsys.readouterr().out
-    assert "17 cases: 17 pass" in out
+    assert "22 cases: 22 pass" in out
     suite = ET.parse(junit).getroot().find("testsuite")
-    assert suite is not None and suite.get("tests") == "17" and suite.get("failures") == "0"
+    assert suite is not None and suite.get("tests") == "22" and suite.get("failures") == "0"
 
 
 def test_a_wrong_limit_fails_with_a_readable_report(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
