@@ -38,7 +38,7 @@ from controllers.tractor.modes import ACCELERATE, CRUISE, START
 from controllers.tractor.vcu import SYNCHRO_GENERATOR
 from rig.clock import VirtualClock
 from rig.config import parse_config
-from rig.loop import Rig
+from rig.loop import Rig, RunResult
 from rig.sinks import MemorySink
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -95,14 +95,19 @@ class Run:
     duration_s: float
 
 
+def run_virtual(doc: dict[str, Any], path: Path) -> tuple[RunResult, MemorySink]:
+    """The config ``doc`` (as if read from ``path``) run to its duration in virtual time, no log."""
+    sink = MemorySink()
+    with Rig(parse_config(doc, path, yaml.safe_dump(doc)), clock=VirtualClock(), log_path=False,
+             sinks=[sink]) as rig:
+        return rig.run(None), sink
+
+
 @pytest.fixture(scope="module")
 def run() -> Run:
     doc: dict[str, Any] = yaml.safe_load(CONFIG.read_text())
     doc["bus"] = "local:tractor_closed_loop"
-    cfg = parse_config(doc, CONFIG, yaml.safe_dump(doc))
-    sink = MemorySink()
-    with Rig(cfg, clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
-        result = rig.run(None)
+    result, sink = run_virtual(doc, CONFIG)
     records = [r for r in sink.signal_records if r.name == "RIG_TractorVehicle"]
     t0 = records[0].log_ns
     speed = [((r.log_ns - t0) / 1e9, float(r.values["Veh_GroundSpeed"])) for r in records]
@@ -214,10 +219,7 @@ def run_grade(grade_deg: float, mass_kg: float | None = None, duration_s: float 
     road["points"] = [[0, 0], [GRADE_START_S, 0], [GRADE_FULL_S, grade_deg]]
     if mass_kg is not None:
         doc["nodes"]["powertrain"]["params"]["vehicle.mass_kg"] = mass_kg
-    cfg = parse_config(doc, GRADE_CONFIG, yaml.safe_dump(doc))
-    sink = MemorySink()
-    with Rig(cfg, clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
-        result = rig.run(None)
+    result, sink = run_virtual(doc, GRADE_CONFIG)
     records = [r for r in sink.signal_records if r.name == "RIG_TractorVehicle"]
     t0 = records[0].log_ns
     speed = [((r.log_ns - t0) / 1e9, float(r.values["Veh_GroundSpeed"])) for r in records]
@@ -308,10 +310,7 @@ def run_cycle(soc0_pct: float, duration_s: float) -> CycleRun:
     doc["bus"] = "local:tractor_closed_loop_cycle"
     doc["duration_s"] = duration_s
     doc["nodes"]["powertrain"]["params"]["battery.initial_soc_pct"] = soc0_pct
-    cfg = parse_config(doc, CYCLE_CONFIG, yaml.safe_dump(doc))
-    sink = MemorySink()
-    with Rig(cfg, clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
-        result = rig.run(None)
+    result, sink = run_virtual(doc, CYCLE_CONFIG)
     by_node: dict[str, dict[int, dict[str, float]]] = {"powertrain": {}, "vcu": {}, "driver": {}}
     for r in sink.node_records:
         if r.name in by_node:
