@@ -624,18 +624,13 @@ def test_plant_notices_a_killed_ecu_and_runs_on(tmp_path: Path) -> None:
 STALL_S = 1.5  # longer than the RX timeout of DECU_FuelCmd here (50 cycles of 10 ms)
 
 
-@pytest.mark.parametrize("overrun", ["skip", "catch_up"])
-def test_a_stall_of_the_plant_is_no_timeout_of_the_ecu(tmp_path: Path, overrun: str) -> None:
-    """The plant's loop blocks for 1.5 s while the ECU process goes on sending on vcan0: the frames
-    queued meanwhile carry the kernel's receive stamps, so no RX timeout is declared (before issue 13
-    the loop took them as received after the stall and timed DECU_FuelCmd out), and with ``overrun:
-    skip`` the missed cycles are dropped and logged as one overrun event."""
-    plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
-    config = wall_config(tmp_path)
+def _stalled_plant_run(tmp_path: Path, config: Path, overrun: str) -> tuple[Any, Path, list[int]]:
+    """The plant role on vcan0 for 4 s with ``overrun``; its loop blocks for STALL_S 2 s in."""
     doc = yaml.safe_load(config.read_text())
-    doc["period_us"], doc["overrun"] = PLANT_PERIOD_US, overrun
-    config.write_text(yaml.safe_dump(doc))
-    ecu = start(rig_command(config, "ecu", 600, ecu_log), tmp_path / "ecu.out")
+    doc["overrun"] = overrun
+    plant_config = tmp_path / f"plant_{overrun}.yaml"
+    plant_config.write_text(yaml.safe_dump(doc))
+    plant_log = tmp_path / f"plant_{overrun}.mcap"
     stalled: list[int] = []
 
     def stall(view: RigView) -> None:
@@ -643,34 +638,45 @@ def test_a_stall_of_the_plant_is_no_timeout_of_the_ecu(tmp_path: Path, overrun: 
             stalled.append(view.cycle)
             time.sleep(STALL_S)
 
+    rig = Rig(load_config(plant_config), roles=["plant"], clock=make_clock("wall"), bus=BUS, log_path=plant_log)
+    rig.add_hook(stall)
+    with rig:
+        result = rig.run(4_000_000_000)
+    return result, plant_log, stalled
+
+
+def test_a_stall_of_the_plant_is_no_timeout_of_the_ecu(tmp_path: Path) -> None:
+    """The plant's loop blocks for 1.5 s while the ECU process goes on sending on vcan0: the frames
+    queued meanwhile carry the kernel's receive stamps, so no RX timeout is declared (before issue 13
+    the loop took them as received after the stall and timed DECU_FuelCmd out), under both overrun
+    policies; with ``skip`` the missed cycles are dropped and logged as one overrun event, with
+    ``catch_up`` none is dropped. The two plant runs, one after the other, face the same ECU process
+    (its start-up under emulation is most of such a test's time)."""
+    config = wall_config(tmp_path)
+    doc = yaml.safe_load(config.read_text())
+    doc["period_us"] = PLANT_PERIOD_US
+    config.write_text(yaml.safe_dump(doc))
+    ecu = start(rig_command(config, "ecu", 600, tmp_path / "ecu.mcap"), tmp_path / "ecu.out")
     try:
         wait_for_frames(ecu, ["DECU_FuelCmd"])
-        rig = Rig(
-            load_config(config),
-            roles=["plant"],
-            clock=make_clock("wall"),
-            bus=BUS,
-            log_path=plant_log,
-        )
-        rig.add_hook(stall)
-        with rig:
-            result = rig.run(4_000_000_000)
+        runs = {overrun: _stalled_plant_run(tmp_path, config, overrun) for overrun in ("skip", "catch_up")}
         assert ecu.poll() is None  # the ECU ran all along
     finally:
         ecu.kill()
         ecu.wait()
-    st = result.stats
-    assert stalled, "the stall hook never ran"
-    timeouts = [e for _, e in events(plant_log) if e["kind"] == "timeout"]
-    assert st.timeouts == 0 and not timeouts, timeouts
-    if overrun == "skip":
-        # the stall is its own event (stalls of 20 ms or more always are; under emulation the
-        # plant also skips a few cycles now and then, rate-limited)
-        skips = [e["skipped"] for _, e in events(plant_log) if e["kind"] == "overrun"]
-        assert max(skips) >= 0.9 * STALL_S * 1e6 / PLANT_PERIOD_US, skips
-        assert st.cycles_skipped >= 0.9 * STALL_S * 1e6 / PLANT_PERIOD_US
-    else:
-        assert st.cycles_skipped == 0
+    for overrun, (result, plant_log, stalled) in runs.items():
+        st = result.stats
+        assert stalled, f"{overrun}: the stall hook never ran"
+        timeouts = [e for _, e in events(plant_log) if e["kind"] == "timeout"]
+        assert st.timeouts == 0 and not timeouts, (overrun, timeouts)
+        if overrun == "skip":
+            # the stall is its own event (stalls of 20 ms or more always are; under emulation the
+            # plant also skips a few cycles now and then, rate-limited)
+            skips = [e["skipped"] for _, e in events(plant_log) if e["kind"] == "overrun"]
+            assert max(skips) >= 0.9 * STALL_S * 1e6 / PLANT_PERIOD_US, skips
+            assert st.cycles_skipped >= 0.9 * STALL_S * 1e6 / PLANT_PERIOD_US
+        else:
+            assert st.cycles_skipped == 0
 
 
 def _frames_for(bus: RigBus, seconds: float) -> list[can.Message]:
