@@ -32,21 +32,37 @@ def node_values_at(path: Path, node: str, t_s: float) -> dict[str, float]:
     return last
 
 
-def test_plant_and_ecu_processes_close_the_loop(tmp_path: Path) -> None:
-    cfg = str(ROOT / "configs" / "emfs_fuel.yaml")
-    bus = f"udp_multicast:{DEFAULT_GROUP}"
-    common = ["--clock", "wall", "--bus", bus, "--duration", "6"]
-    plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
+def run_two_roles(cfg: Path | str, plant: str, ecu: str, seconds: float, tmp_path: Path,
+                  timeout: float) -> tuple[Path, Path]:
+    """``rig run cfg`` as two processes, roles ``plant`` and ``ecu``, over udp_multicast in a private
+    netns on the wall clock for ``seconds``; both must exit 0. Their logs (plant, ecu)."""
+    common = ["--clock", "wall", "--bus", f"udp_multicast:{DEFAULT_GROUP}", "--duration", f"{seconds:g}"]
+    logs = tmp_path / f"{plant}.mcap", tmp_path / f"{ecu}.mcap"
     procs = run_in_netns(
-        [
-            [sys.executable, "-m", "rig", "run", cfg, "--role", "plant", *common, "--log", str(plant_log)],
-            [sys.executable, "-m", "rig", "run", cfg, "--role", "ecu", *common, "--log", str(ecu_log)],
-        ],
-        timeout=90,
+        [[sys.executable, "-m", "rig", "run", str(cfg), "--role", role, *common, "--log", str(log)]
+         for role, log in zip((plant, ecu), logs, strict=True)],
+        timeout=timeout,
         cwd=str(ROOT),
     )
     for p in procs:
         assert p.returncode == 0, p.stderr[-2000:]
+    return logs
+
+
+def copy_config(name: str, tmp_path: Path, **edits: object) -> Path:
+    """configs/NAME with its DBC paths made absolute and ``edits`` applied, written to tmp_path."""
+    import yaml
+
+    doc = yaml.safe_load((ROOT / "configs" / name).read_text())
+    doc["dbc"] = [str((ROOT / "configs" / d).resolve()) for d in doc["dbc"]]
+    doc.update(edits)
+    cfg = tmp_path / name
+    cfg.write_text(yaml.safe_dump(doc))
+    return cfg
+
+
+def test_plant_and_ecu_processes_close_the_loop(tmp_path: Path) -> None:
+    plant_log, ecu_log = run_two_roles(ROOT / "configs" / "emfs_fuel.yaml", "plant", "ecu", 6, tmp_path, 90)
     fms = node_values_at(plant_log, "fms", 5.0)
     decu = node_values_at(ecu_log, "decu", 5.0)
     # PLA 10 deg -> 180 PPH ground idle; the processes start a few ms apart, so allow 2 PPH
@@ -64,25 +80,8 @@ def test_emfs_full_as_two_processes(tmp_path: Path) -> None:
     Wall clock on a shared machine: the RX timeouts are widened 20x (a process may be descheduled
     for tens of ms), otherwise the DECU's feedback supervision would rightly go to its safe state.
     """
-    import yaml
-
-    doc = yaml.safe_load((ROOT / "configs" / "emfs_full.yaml").read_text())
-    doc["dbc"] = [str(ROOT / "dbc" / "agt1500_emfs.dbc")]
-    doc["rx_timeout_factor"] = 20
-    cfg = tmp_path / "emfs_full.yaml"
-    cfg.write_text(yaml.safe_dump(doc))
-    common = ["--clock", "wall", "--bus", f"udp_multicast:{DEFAULT_GROUP}", "--duration", "6"]
-    plant_log, ecu_log = tmp_path / "plant.mcap", tmp_path / "ecu.mcap"
-    procs = run_in_netns(
-        [
-            [sys.executable, "-m", "rig", "run", str(cfg), "--role", "plant", *common, "--log", str(plant_log)],
-            [sys.executable, "-m", "rig", "run", str(cfg), "--role", "ecu", *common, "--log", str(ecu_log)],
-        ],
-        timeout=120,
-        cwd=str(ROOT),
-    )
-    for p in procs:
-        assert p.returncode == 0, p.stderr[-2000:]
+    cfg = copy_config("emfs_full.yaml", tmp_path, rx_timeout_factor=20)
+    plant_log, ecu_log = run_two_roles(cfg, "plant", "ecu", 6, tmp_path, 120)
     emfs = node_values_at(plant_log, "emfs", 5.0)
     decu = node_values_at(ecu_log, "decu", 5.0)
     # PLA 10 deg: IGV 10 mm, PTS 35 mm by the DECU's schedule, the same as in virtual time
@@ -97,26 +96,9 @@ def test_tractor_plant_and_vcu_processes(tmp_path: Path) -> None:
     starts the tractor (Start -> Accelerate) and settles to the driver's 30 km/h (Cruise); its mode
     transitions are in its own log, the speed in the plant's. RX timeouts widened 20x (a process on
     a shared machine may be descheduled for tens of ms: the VCU would rightly go to SafeState)."""
-    import yaml
-
-    doc = yaml.safe_load((ROOT / "configs" / "tractor.yaml").read_text())
-    doc["dbc"] = [str(ROOT / "dbc" / "tractor_hev.dbc")]
-    doc["rx_timeout_factor"] = 20
-    doc["overrun"] = "catch_up"  # the values are compared by time: every cycle computed
-    cfg = tmp_path / "tractor.yaml"
-    cfg.write_text(yaml.safe_dump(doc))
-    common = ["--clock", "wall", "--bus", f"udp_multicast:{DEFAULT_GROUP}", "--duration", "8"]
-    plant_log, vcu_log = tmp_path / "plant.mcap", tmp_path / "vcu.mcap"
-    procs = run_in_netns(
-        [
-            [sys.executable, "-m", "rig", "run", str(cfg), "--role", "plant", *common, "--log", str(plant_log)],
-            [sys.executable, "-m", "rig", "run", str(cfg), "--role", "vcu", *common, "--log", str(vcu_log)],
-        ],
-        timeout=120,
-        cwd=str(ROOT),
-    )
-    for p in procs:
-        assert p.returncode == 0, p.stderr[-2000:]
+    # catch_up: the values are compared by time, every cycle computed
+    cfg = copy_config("tractor.yaml", tmp_path, rx_timeout_factor=20, overrun="catch_up")
+    plant_log, vcu_log = run_two_roles(cfg, "plant", "vcu", 8, tmp_path, 120)
     modes = [m["text"] for _, _, m in iter_messages(vcu_log, ["/rig/events"]) if m["kind"] == "model"]
     assert modes and modes[0].startswith("vcu: Start -> Accelerate"), modes
     assert any("-> Cruise" in t for t in modes) and not any("SafeState" in t for t in modes), modes
