@@ -33,6 +33,7 @@ from rig.log import (
     read_info,
     read_metadata,
 )
+from rig.log.reader import ChannelInfo, LogInfo
 
 ROOT = Path(__file__).resolve().parents[1]
 T0 = 1_700_000_000_123_456_789
@@ -292,11 +293,27 @@ def test_attachments_and_metadata(sample: Path) -> None:
 def test_format_info_and_log_info_command(sample: Path, capsys: pytest.CaptureFixture[str]) -> None:
     text = format_info(read_info(sample))
     assert "/signals/EngineData" in text and "300" in text
-    assert "1700000000.123456789 s" in text  # seconds ...
-    assert f"{T0} ns" in text  # ... and nanoseconds
+    # ISO 8601 UTC to the nanosecond (1700000000.123456789 s since the epoch) ... and nanoseconds
+    assert "time:      2023-11-14T22:13:20.123456789Z .. 2023-11-14T22:13:20.823456789Z  (0.700 s)" in text
+    assert f"{T0} ns" in text
+    # per channel: the rate over its span and its times from the log start (300 signals, 1 ms apart)
+    row = next(line.split() for line in text.splitlines() if line.strip().startswith("/signals/EngineData"))
+    assert row[2:] == ["300", "1000.0", "+0.000010", "..", "+0.299010"], row
+    brake = next(line.split() for line in text.splitlines() if line.strip().startswith("/signals/Brake"))
+    assert brake[2:4] == ["1", "-"]  # one message: no rate
     assert "vehicle.dbc" in text and "run_id = r-42" in text
     assert main(["log", "info", str(sample)]) == 0
     assert capsys.readouterr().out == text + "\n"
+
+
+def test_format_info_at_the_ends_of_mcap_time() -> None:
+    """MCAP times are uint64 ns: from the epoch to year 2554, all shown as dates (a damaged or
+    hand-made log may hold either end)."""
+    top = 2**64 - 1
+    info = LogInfo("x.mcap", [ChannelInfo("/a", "s", "json", 2, 0, top)], 0, top, 2, [], {}, True)
+    text = format_info(info)
+    assert "time:      1970-01-01T00:00:00.000000000Z .. 2554-07-21T23:34:33.709551615Z" in text
+    assert "+0.000000 .. +18446744073.709553" in text
 
 
 def test_log_info_command_damaged_and_not_mcap(

@@ -47,6 +47,7 @@ import zlib
 from array import array
 from collections.abc import Generator, Iterable, Iterator
 from dataclasses import dataclass, field
+from datetime import UTC, datetime
 from operator import itemgetter
 from pathlib import Path
 from typing import IO, TYPE_CHECKING, Any, Final
@@ -1100,6 +1101,24 @@ def _fmt_s(ns: int) -> str:
     return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
 
 
+def _fmt_utc(ns: int) -> str:
+    """``ns`` since the Unix epoch as ISO 8601 UTC to the nanosecond, e.g. 2026-01-01T00:00:00.000000000Z;
+    a time no calendar date can show (a damaged or hand-made log) as raw seconds."""
+    try:
+        when = datetime.fromtimestamp(ns // 1_000_000_000, tz=UTC)
+    except (OverflowError, OSError, ValueError):
+        return f"{_fmt_s(ns)} s"
+    return f"{when:%Y-%m-%dT%H:%M:%S}.{ns % 1_000_000_000:09d}Z"
+
+
+def _rate_hz(c: ChannelInfo) -> str:
+    """Messages per second over a channel's span: (count - 1) / (last - first); '-' below 2 messages."""
+    if c.first_ns is None or c.last_ns is None or c.count < 2 or c.last_ns <= c.first_ns:
+        return "-"
+    rate = (c.count - 1) * 1e9 / (c.last_ns - c.first_ns)
+    return f"{rate:.1f}" if rate >= 10 else f"{rate:.3g}"
+
+
 def _fmt_size(n: int) -> str:
     if n < 1024:
         return f"{n} B"
@@ -1126,23 +1145,24 @@ def format_info(info: LogInfo) -> str:
     if info.start_ns is not None and info.end_ns is not None:
         duration = (info.end_ns - info.start_ns) / 1e9
         lines.append(
-            f"time:      {_fmt_s(info.start_ns)} s .. {_fmt_s(info.end_ns)} s  ({duration:.3f} s)"
+            f"time:      {_fmt_utc(info.start_ns)} .. {_fmt_utc(info.end_ns)}  ({duration:.3f} s)"
         )
-        lines.append(f"           {info.start_ns} ns .. {info.end_ns} ns")
+        lines.append(f"           {info.start_ns} ns .. {info.end_ns} ns (since the Unix epoch)")
     else:
         lines.append("time:      - (no messages)")
-    lines.append(f"channels:  {len(info.channels)}")
+    lines.append(f"channels:  {len(info.channels)}  (rate over each channel's span; times from the log start)")
     if info.channels:
         tw = max(len("topic"), *(len(c.topic) for c in info.channels))
         sw = max(len("schema"), *(len(c.schema) for c in info.channels))
-        lines.append(f"  {'topic':<{tw}}  {'schema':<{sw}}  {'count':>9}  first_s .. last_s")
+        lines.append(f"  {'topic':<{tw}}  {'schema':<{sw}}  {'count':>9}  {'rate_hz':>9}  first_s .. last_s")
+        t0 = info.start_ns
         for c in info.channels:
             span = (
-                f"{_fmt_s(c.first_ns)} .. {_fmt_s(c.last_ns)}"
-                if c.first_ns is not None and c.last_ns is not None
+                f"{(c.first_ns - t0) / 1e9:+.6f} .. {(c.last_ns - t0) / 1e9:+.6f}"
+                if c.first_ns is not None and c.last_ns is not None and t0 is not None
                 else "-"
             )
-            lines.append(f"  {c.topic:<{tw}}  {c.schema:<{sw}}  {c.count:>9}  {span}")
+            lines.append(f"  {c.topic:<{tw}}  {c.schema:<{sw}}  {c.count:>9}  {_rate_hz(c):>9}  {span}")
     lines.append(f"attachments: {len(info.attachments)}")
     for name, media_type, size in info.attachments:
         lines.append(f"  {name}  {media_type}  {size} bytes")
