@@ -115,6 +115,7 @@ class RunStats:
             "frames_out": self.frames_out,
             "decode_errors": self.decode_errors,
             "timeouts": self.timeouts,
+            "e2e_errors": sum(self.e2e_errors().values()),
             "late_over_500us": self.late_over_500us - self._late_over_at_window,
         }
         self._late_over_at_window = self.late_over_500us

@@ -17,7 +17,7 @@ from rig.stats import RunStats, percentiles_us
 
 #: the keys of a /rig/stats window record (those the loop wrote before, and the window's late count)
 WINDOW_KEYS = ["final", "cycles", "lateness_us", "exec_us", "overruns", "frames_in", "frames_out",
-               "decode_errors", "timeouts", "late_over_500us"]
+               "decode_errors", "timeouts", "e2e_errors", "late_over_500us"]
 SUMMARY_KEYS = ["clock", "cycles", "period_us", "sim_time_s", "wall_time_s", "real_time_factor",
                 "lateness_us", "exec_us", "overruns", "cycles_skipped", "overrun_events",
                 "late_over_500us_per_10k", "frames_in", "frames_in_local", "frames_out", "frames_forwarded",

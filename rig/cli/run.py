@@ -103,6 +103,7 @@ def _run(args: argparse.Namespace) -> int:
 
     from rig.binding import plan_run
     from rig.bus import parse_bus_spec
+    from rig.cli.progress import ProgressLine, RunProgress
     from rig.config import load_config
     from rig.loop import Rig
 
@@ -127,7 +128,11 @@ def _run(args: argparse.Namespace) -> int:
             last = int(feed.offset_ns[-1])  # the feed has frames (else _replay_feed refused the log)
             plan = dataclasses.replace(plan, duration_ns=received_by_ns(last, plan.period_ns))
     log_path: Any = False if args.no_log else (args.log or True)
-    with Rig(plan, log_path=log_path, feeds=feeds, realtime=_realtime(args, cfg.realtime)) as rig:
+    # the progress line on a terminal (its own thread draws it: the loop only hands over stats windows)
+    progress = RunProgress(plan.duration_ns / 1e9 if plan.duration_ns else None) \
+        if not args.quiet and sys.stdout.isatty() else None
+    sinks = [progress] if progress is not None else []
+    with Rig(plan, log_path=log_path, feeds=feeds, realtime=_realtime(args, cfg.realtime), sinks=sinks) as rig:
         for warning in rig.realtime.warnings:
             print(f"rig run: warning: realtime: {warning}", file=sys.stderr, flush=True)
         if not args.quiet:
@@ -141,7 +146,11 @@ def _run(args: argparse.Namespace) -> int:
                 print(f"  role {role}: nodes {', '.join(d['nodes']) or '-'}; sends {', '.join(d['sends']) or '-'}; "
                       f"rest bus {', '.join(d['rest_bus']) or '-'}; expects {', '.join(d['expects_local'] + d['expects_outside']) or '-'}"
                       + (f" (from outside: {', '.join(d['expects_outside'])})" if d["expects_outside"] else ""), flush=True)
-        result = rig.run()
+        if progress is None:
+            result = rig.run()
+        else:
+            with ProgressLine(sys.stdout, progress.render, name="rig-run-progress"):
+                result = rig.run()
     if not args.quiet:
         print(result.stats.format())
         for name, model in result.nodes.items():

@@ -25,13 +25,13 @@ import math
 import os
 import re
 import sys
-import threading
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final, TextIO
 
+from rig.cli.progress import ProgressLine
 from rig.errors import BusError, ConfigError, RigError
 from rig.sequence.records import CaseRecord
 from rig.sequence.report import ReportError, SeriesData
@@ -248,55 +248,38 @@ def verdict_table(outcomes: Sequence[CaseOutcome], *, colour: bool) -> list[str]
 
 
 class _Progress:
-    """The progress line on a terminal (stderr) while a case runs in wall time: redrawn by a
-    thread every :data:`PROGRESS_PERIOD_S`; each case feeds it through its own :class:`_ProgressSink`."""
+    """The progress line on a terminal (stderr) while a case runs in wall time, drawn by a
+    :class:`rig.cli.progress.ProgressLine`; each case feeds it through its own :class:`_ProgressSink`."""
 
     def __init__(self, stream: TextIO, total: int) -> None:
-        self.stream = stream
         self.total = total
         self.index = 0
         self.case_id = ""
         self.wall = False
         self.steps = 0
         self.t0 = time.monotonic()
-        self._shown = False
-        self._lock = threading.Lock()
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._tick, name="rig-test-progress", daemon=True)
-        self._thread.start()
+        self.line = ProgressLine(stream, self._render, period_s=PROGRESS_PERIOD_S, name="rig-test-progress")
 
     def begin(self, index: int, case_id: str) -> _ProgressSink:
-        with self._lock:
+        with self.line.lock:
             self.index, self.case_id, self.wall, self.steps = index, case_id, False, 0
             self.t0 = time.monotonic()
         return _ProgressSink(self)
 
     def clear(self) -> None:
         """Remove the line (before a case's own lines are printed)."""
-        with self._lock:
+        with self.line.lock:
             self.wall = False
-            if self._shown:
-                self.stream.write("\r\033[K")
-                self.stream.flush()
-                self._shown = False
+        self.line.clear()
 
-    def _tick(self) -> None:
-        while not self._stop.wait(PROGRESS_PERIOD_S):
-            with self._lock:
-                if not self.wall:
-                    continue
-                line = (f"rig test: [{self.index}/{self.total}] {self.case_id}  "
-                        f"{time.monotonic() - self.t0:.1f} s, {self.steps} step{'' if self.steps == 1 else 's'} done")
-                self.stream.write("\r\033[K" + line)
-                self.stream.flush()
-                self._shown = True
+    def _render(self) -> str | None:
+        if not self.wall:
+            return None
+        return (f"rig test: [{self.index}/{self.total}] {self.case_id}  "
+                f"{time.monotonic() - self.t0:.1f} s, {self.steps} step{'' if self.steps == 1 else 's'} done")
 
     def close(self) -> None:
-        if self._stop.is_set():
-            return
-        self._stop.set()
-        self._thread.join()
-        self.clear()
+        self.line.close()
 
     def __enter__(self) -> _Progress:
         return self

@@ -1,0 +1,111 @@
+"""One-line progress displays on a terminal for long commands (``rig run``, ``rig test``).
+
+The line is drawn by a thread of its own (:class:`ProgressLine`), never by the rig's loop: the loop
+only hands the latest ``/rig/stats`` window to a sink by reference (:class:`RunProgress`), so a
+terminal that blocks (a slow ssh link, Ctrl-S) stalls the drawing thread, not the run. Shown only
+where the stream is a terminal and ``-q`` is not given.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections.abc import Callable, Mapping
+from typing import Any, Final, TextIO
+
+from rig.sinks import RunInfo, Sink
+
+CLEAR: Final = "\r\033[K"
+"""Carriage return and erase to the end of the line: what every redraw starts with."""
+
+
+class ProgressLine:
+    """Redraws ``render()`` on ``stream`` every ``period_s`` [s] from its own thread (``None``: nothing
+    to show now). :meth:`clear` removes the line (before a command prints lines of its own);
+    :meth:`close` stops the thread and clears; safe twice."""
+
+    def __init__(self, stream: TextIO, render: Callable[[], str | None], *, period_s: float = 0.2,
+                 name: str = "rig-progress") -> None:
+        self.stream = stream
+        self.render = render
+        self.period_s = period_s
+        self.lock = threading.Lock()  # held while drawing: callers changing what render() reads may take it
+        self._shown = False
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._tick, name=name, daemon=True)
+        self._thread.start()
+
+    def _tick(self) -> None:
+        while not self._stop.wait(self.period_s):
+            with self.lock:
+                line = self.render()
+                if line is None:
+                    continue
+                self.stream.write(CLEAR + line)
+                self.stream.flush()
+                self._shown = True
+
+    def clear(self) -> None:
+        with self.lock:
+            if self._shown:
+                self.stream.write(CLEAR)
+                self.stream.flush()
+                self._shown = False
+
+    def close(self) -> None:
+        if self._stop.is_set():
+            return
+        self._stop.set()
+        self._thread.join()
+        self.clear()
+
+    def __enter__(self) -> ProgressLine:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+class RunProgress(Sink):
+    """``rig run``'s line: elapsed / duration of schedule time, real-time factor, lateness p99 (the
+    last stats window, and the worst window so far), E2E errors and RX timeouts, e.g.
+    ``rig run: 12.0 / 60.0 s  1.00x real time  late p99 21 us (worst 48 us)  E2E errors 0  timeouts 0``.
+    Fed by the loop's ``/rig/stats`` windows (every ``log.stats_every_ms``)."""
+
+    def __init__(self, duration_s: float | None) -> None:
+        self.duration_s = duration_s
+        self.period_ns = 0
+        self.window: Mapping[str, Any] | None = None
+        self.window_wall_s = 0.0  # monotonic time the window arrived [s]
+        self.worst_p99_us = 0.0
+        self.started = time.monotonic()
+
+    def start(self, info: RunInfo) -> None:
+        self.period_ns = info.period_ns
+        self.started = time.monotonic()
+
+    def stats(self, log_ns: int, stats: Mapping[str, Any]) -> None:
+        if stats.get("final"):
+            return
+        p99 = float(stats["lateness_us"]["p99"])
+        if p99 > self.worst_p99_us:
+            self.worst_p99_us = p99
+        self.window_wall_s = time.monotonic()
+        self.window = stats  # the loop's only work here: a clock read and one reference
+
+    def render(self) -> str | None:
+        w = self.window
+        if w is None:
+            return None
+        sim_s = int(w["cycles"]) * self.period_ns / 1e9  # schedule time at the window
+        wall_s = self.window_wall_s - self.started  # wall time at the window
+        total = f" / {self.duration_s:.1f}" if self.duration_s is not None and math.isfinite(self.duration_s) else ""
+        rtf = f"{sim_s / wall_s:.2f}x real time" if wall_s > 0 else "-"
+        return (f"rig run: {sim_s:.1f}{total} s  {rtf}  late p99 {_us(float(w['lateness_us']['p99']))} "
+                f"(worst {_us(self.worst_p99_us)})  E2E errors {w.get('e2e_errors', 0)}  timeouts {w['timeouts']}")
+
+
+def _us(value: float) -> str:
+    """A lateness [us] as the line shows it: one decimal below 10 us."""
+    return f"{value:.1f} us" if value < 10 else f"{value:.0f} us"
