@@ -36,6 +36,12 @@ from rig.errors import ConfigError
 from rig.model import Model, Params
 
 
+def index_order(index: Mapping[str, int]) -> tuple[str, ...]:
+    """Port names in the order of their vector indices (``{"b": 1, "a": 0}`` -> ``("a", "b")``): the
+    ``INPUT_ORDER``/``OUTPUT_ORDER`` of a component that maps each port to its ``U_*``/``Y_*``."""
+    return tuple(sorted(index, key=index.__getitem__))
+
+
 @dataclass(frozen=True)
 class Kernels:
     """A component's compiled functions (see the module docstring)."""

@@ -32,7 +32,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.compiled import CompiledModel, Kernels
+from plant_models.compiled import CompiledModel, Kernels, index_order
 from plant_models.integrators import FloatArray, kernel, ode3_substeps
 from plant_models.tables import interp1
 from rig.errors import ConfigError
@@ -266,8 +266,8 @@ class MotorGenerator(CompiledModel):
 
     KERNELS = Kernels(advance, outputs, post_step, initial_state)
     POST_STEP_ON_RESET = True
-    INPUT_ORDER: ClassVar[tuple[str, ...]] = tuple(sorted(INPUT_INDEX, key=INPUT_INDEX.__getitem__))
-    OUTPUT_ORDER: ClassVar[tuple[str, ...]] = tuple(sorted(OUTPUT_INDEX, key=OUTPUT_INDEX.__getitem__))
+    INPUT_ORDER: ClassVar[tuple[str, ...]] = index_order(INPUT_INDEX)
+    OUTPUT_ORDER: ClassVar[tuple[str, ...]] = index_order(OUTPUT_INDEX)
     STATE_NAMES: ClassVar[tuple[str, ...]] = ("torque_nm", "speed_radps")
 
     def compile_params(self, params: Params) -> tuple[FloatArray, float]:

@@ -32,7 +32,7 @@ from typing import Any, ClassVar
 import numpy as np
 from numba import njit
 
-from plant_models.compiled import CompiledModel, Kernels
+from plant_models.compiled import CompiledModel, Kernels, index_order
 from plant_models.integrators import FloatArray, kernel
 from rig.errors import ConfigError
 from rig.model import Params, Port
@@ -211,8 +211,8 @@ class TorqueConverter(CompiledModel):
     PARAMS_FILE: ClassVar[Path | None] = Path(__file__).with_name("torque_converter.yaml")
 
     KERNELS = Kernels(advance, outputs, post_step, initial_state)
-    INPUT_ORDER: ClassVar[tuple[str, ...]] = tuple(sorted(INPUT_INDEX, key=INPUT_INDEX.__getitem__))
-    OUTPUT_ORDER: ClassVar[tuple[str, ...]] = tuple(sorted(OUTPUT_INDEX, key=OUTPUT_INDEX.__getitem__))
+    INPUT_ORDER: ClassVar[tuple[str, ...]] = index_order(INPUT_INDEX)
+    OUTPUT_ORDER: ClassVar[tuple[str, ...]] = index_order(OUTPUT_INDEX)
     STATE_NAMES: ClassVar[tuple[str, ...]] = ()
 
     def compile_params(self, params: Params) -> tuple[FloatArray, float]:
