@@ -95,8 +95,6 @@ import contextlib
 import errno
 import functools
 import itertools
-import json
-import math
 import operator
 import os
 import queue
@@ -111,12 +109,29 @@ from collections.abc import Callable, Iterator, Mapping
 from json.encoder import encode_basestring
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING, Any, Final, cast
+from typing import TYPE_CHECKING, Any, Final
 
 from rig.errors import LogError
 
 if TYPE_CHECKING:
     import can
+from rig.log.payloads import (
+    FRAME_FLAGS as _FLAGS,
+)
+from rig.log.payloads import (
+    FRAME_HEAD as _FRAME_HEAD,
+)
+from rig.log.payloads import (
+    FRAME_TAIL as _FRAME_TAIL,
+)
+from rig.log.payloads import (
+    NUMBER_CHARS as _NUMBER_CHARS,
+)
+from rig.log.payloads import (
+    ObjectEncoder,
+    dumps,
+    plain,
+)
 from rig.log.records import (
     MAGIC,
     MESSAGE_HEAD_SIZE,
@@ -187,17 +202,6 @@ _MSG = MESSAGE_PREFIX
 _MSG_FIXED: Final = MESSAGE_HEAD_SIZE  # bytes of a Message record body before its data
 _B2A = binascii.b2a_base64
 
-_FLAG_NAMES = ("extended", "fd", "error", "remote", "brs", "esi")
-# (extended, fd, error, remote, brs, esi) -> the JSON fragment of the six booleans
-_FLAGS: dict[tuple[bool, ...], bytes] = {
-    combo: ",".join(
-        f'"{name}":{"true" if on else "false"}' for name, on in zip(_FLAG_NAMES, combo, strict=True)
-    ).encode()
-    for combo in itertools.product((False, True), repeat=6)
-}
-# a frame's JSON: _FRAME_HEAD % (bus, id, flags, dlc) + base64 + _FRAME_TAIL % message
-_FRAME_HEAD = b'{"bus":%b,"id":%d,%b,"dlc":%d,"data":"'
-_FRAME_TAIL = b'","message":%b}'
 #: frame layouts kept (id, length, flags, channel, message, direction -> JSON pieces); frames
 #: come from outside: a flood of distinct ids empties the cache instead of growing it
 FRAME_CACHE_SIZE: Final = 4096
@@ -208,137 +212,15 @@ _U64 = struct.Struct("<Q")
 _RECORD_HEAD = operator.itemgetter(slice(0, PREFIX_SIZE + MESSAGE_HEAD_SIZE))
 #: records whose heads the background worker cuts out between two releases of the GIL
 _HEADS_SLICE: Final = 256
-#: every character of an int or float repr (digits, sign, point, exponent)
-_NUMBER_CHARS: Final = b"0123456789-+.e"
+class _Channel(ObjectEncoder):
+    """A registered channel: its id and topic, and its samples' JSON (:class:`ObjectEncoder`)."""
 
-_STRICT_JSON = json.JSONEncoder(allow_nan=False, separators=(",", ":"), check_circular=False)
-_FLOAT_REPR = float.__repr__
-
-
-def _json_value(value: Any) -> str:
-    """One value as JSON text; non-finite floats become null (JSON has no NaN)."""
-    kind = type(value)
-    if kind is float:
-        return _FLOAT_REPR(value) if value - value == 0.0 else "null"
-    if kind is bool:
-        return "true" if value else "false"
-    if kind is int:
-        return str(value)
-    if kind is str:
-        return encode_basestring(value)
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, int):
-        return str(int(value))
-    if isinstance(value, float):
-        return _json_value(float(value))
-    if isinstance(value, str):
-        return encode_basestring(str(value))
-    if value is None:
-        return "null"
-    item = getattr(value, "item", None)  # numpy scalar
-    if callable(item):
-        return _json_value(item())
-    name = getattr(value, "name", None)  # cantools NamedSignalValue
-    if isinstance(name, str) and hasattr(value, "value"):
-        return encode_basestring(name)
-    raise TypeError(type(value).__name__)
-
-
-def _plain(value: Any) -> Any:
-    """A JSON-able copy of ``value``: non-finite floats -> None, numpy -> Python, tuples -> lists."""
-    if isinstance(value, bool | int | str) or value is None:
-        return value
-    if isinstance(value, float):
-        return value if math.isfinite(value) else None
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_plain(v) for v in value]
-    item = getattr(value, "item", None)
-    if callable(item):
-        return _plain(item())
-    name = getattr(value, "name", None)
-    if isinstance(name, str) and hasattr(value, "value"):
-        return name
-    raise TypeError(type(value).__name__)
-
-
-class _Channel:
-    """A registered channel; ``encode`` turns one sample mapping into JSON bytes.
-
-    While a channel's samples keep one layout (the same keys in the same order, every value
-    an int or a float) the writer's hot paths use the layout's pre-built pieces: ``getter``
-    (``operator.itemgetter`` of the keys: the values as a tuple in template order, a
-    ``KeyError`` for a missing key), ``template`` (bytes, one ``%r`` per value) and
-    ``skeleton`` (the template's text without number characters: a formatted sample
-    stripped of them equals it only if every value came out as a number).
-    """
-
-    __slots__ = ("getter", "id", "keys", "n", "skeleton", "template", "topic", "types")
+    __slots__ = ("id", "topic")
 
     def __init__(self, channel_id: int, topic: str) -> None:
+        super().__init__()
         self.id = channel_id
         self.topic = topic
-        self.keys: tuple[str, ...] = ()
-        self.types: tuple[type, ...] = ()
-        self.template: bytes | None = None  # None: no numeric layout (yet)
-        self.skeleton = b""
-        self.n = -1
-        self.getter: Callable[[Mapping[str, Any]], Any] = _no_getter
-
-    def fast(self, values: Mapping[str, Any]) -> bytes | None:
-        """The JSON of a sample in the channel's numeric layout, or None (then ``encode``)."""
-        template = self.template
-        if template is None:
-            return None
-        try:
-            if len(values) != self.n:
-                return None
-            payload: bytes = template % self.getter(values)
-        except Exception:  # a missing key, not a Mapping, a failing __repr__: the slow path says
-            return None
-        if payload.translate(None, _NUMBER_CHARS) != self.skeleton:
-            return None  # a bool, NaN/inf, a str, a numpy scalar's repr ...: not a JSON number
-        return payload
-
-    def encode(self, values: Mapping[str, Any]) -> bytes:
-        vals = tuple(values.values())
-        types = tuple(map(type, vals))
-        keys = tuple(values)
-        if keys and all(t is float or t is int for t in types):
-            if keys != self.keys or types != self.types or self.template is None:
-                self._layout(keys, types)
-            try:
-                total = sum(vals)
-                if total - total == 0:  # all finite
-                    return cast("bytes", self.template) % vals
-            except OverflowError:
-                pass
-        parts = [
-            encode_basestring(str(k)) + ":" + _json_value(v)
-            for k, v in zip(keys, vals, strict=True)
-        ]
-        return ("{" + ",".join(parts) + "}").encode()
-
-    def _layout(self, keys: tuple[str, ...], types: tuple[type, ...]) -> None:
-        """(Re)build the fast pieces for this key/type layout."""
-        quoted = [encode_basestring(str(k)).encode() for k in keys]
-        self.keys, self.types = keys, types
-        self.template = b"{" + b",".join(q.replace(b"%", b"%%") + b":%r" for q in quoted) + b"}"
-        self.skeleton = (b"{" + b",".join(q + b":" for q in quoted) + b"}").translate(
-            None, _NUMBER_CHARS
-        )
-        self.n = len(keys)
-        if len(keys) == 1:
-            key = keys[0]
-            self.getter = lambda values: (values[key],)
-        else:
-            self.getter = operator.itemgetter(*keys)
-
-
-def _no_getter(values: Mapping[str, Any]) -> Any:
-    raise KeyError
 
 
 #: a checked frame layout (see RunLogWriter._frame_layout): its Message record but for the
@@ -1601,17 +1483,16 @@ def _make_compressor(compression: str) -> Callable[[bytes | bytearray], bytes]:
 
 def _plain_or_error(name: str, what: str, value: Mapping[str, Any]) -> Any:
     try:
-        return _plain(value)
+        return plain(value)
     except TypeError as exc:
         raise LogError(f"{name}: {what} must be JSON-able, got a {exc} value") from None
 
 
 def _dumps(name: str, what: str, value: Mapping[str, Any]) -> bytes:
     try:
-        return _STRICT_JSON.encode(value).encode()
-    except (TypeError, ValueError):
-        pass
-    return _STRICT_JSON.encode(_plain_or_error(name, what, value)).encode()
+        return dumps(value)
+    except TypeError as exc:
+        raise LogError(f"{name}: {what} must be JSON-able, got a {exc} value") from None
 
 
 __all__ = ["COMPRESSIONS", "RunLogWriter"]
