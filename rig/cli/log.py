@@ -38,6 +38,8 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
         "(plant=1), repeatable; every role of the exported frames needs one. Default: candump "
         "uses the role as interface, ASC numbers the roles 1, 2, ... in sorted order",
     )
+    le.add_argument("-q", "--quiet", action="store_true",
+                    help="no progress line and no report line (warnings still on stderr)")
     le.set_defaults(func=_export)
 
 
@@ -46,7 +48,8 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _export(args: argparse.Namespace) -> int:
-    return run_export(args.file, args.format, args.output, args.message or None, args.channel)
+    return run_export(args.file, args.format, args.output, args.message or None, args.channel,
+                      quiet=args.quiet)
 
 
 def run_info(path: str) -> int:
@@ -82,18 +85,51 @@ def parse_channels(items: list[str] | None) -> dict[str, str] | None:
     return out
 
 
+def _export_with_progress(
+    path: str, dest: str | TextIO, fmt: str, messages: list[str] | None, problems: list[str],
+    mapping: dict[str, str] | None, used: dict[str, str],
+) -> int:
+    """:func:`rig.log.export.export_log` with a progress line on stdout (a terminal), drawn by
+    its own thread from the exporter's :class:`~rig.log.export.ExportPosition`. The log's span
+    and counts come from its summary (``read_info(verify=False)``: the message indexes of a
+    closed log; a log that was not closed is counted chunk by chunk first)."""
+    from rig.cli.progress import ExportProgress, ProgressLine
+    from rig.log.export import ExportPosition, export_log
+    from rig.log.reader import read_info
+    from rig.log.schemas import TOPIC_RX, TOPIC_SIGNALS_PREFIX, TOPIC_TX
+
+    info = read_info(path, verify=False)  # LogError: "rig: error:", exit 2 (as the export's own)
+    counts = {c.topic: c.count for c in info.channels}
+    total: int | None
+    if fmt == "csv":
+        what = "messages"
+        topics = [t for t in counts if t.startswith(TOPIC_SIGNALS_PREFIX)] if messages is None \
+            else [TOPIC_SIGNALS_PREFIX + m for m in messages]
+        total = sum(counts.get(t, 0) for t in topics)
+    else:
+        what = "frames"  # with --message the frames of those messages are not counted apart
+        total = counts.get(TOPIC_RX, 0) + counts.get(TOPIC_TX, 0) if messages is None else None
+    position = ExportPosition()
+    progress = ExportProgress(position, what, total=total, start_ns=info.start_ns, end_ns=info.end_ns)
+    with ProgressLine(sys.stdout, progress.render, name="rig-export-progress"):
+        return export_log(path, dest, fmt, messages=messages, problems=problems, channels=mapping,
+                          channels_used=used, position=position)
+
+
 def run_export(
     path: str, fmt: str, out: str | None, messages: list[str] | None,
-    channels: list[str] | None = None,
+    channels: list[str] | None = None, *, quiet: bool = False,
 ) -> int:
     """``rig log export FILE --format csv|candump|asc [-o OUT] [--message NAME ...]
-    [--channel ROLE=NAME ...]``.
+    [--channel ROLE=NAME ...] [-q]``.
 
     ``OUT`` defaults to FILE with the format's suffix (.csv/.log/.asc); ``-`` is stdout
     (the report lines then go to stderr); an existing directory gives wide per-message
     CSVs. ``--channel`` maps roles to candump interfaces or ASC channel numbers; an ASC
-    export prints the mapping it used (``channel 1 = ecu, channel 2 = plant``). 0 = done,
-    1 = written but the log was damaged, 2 = error.
+    export prints the mapping it used (``channel 1 = ecu, channel 2 = plant``). On a terminal
+    (stdout, not the export itself) a progress line shows the records read and the log time
+    of the log's span (:class:`rig.cli.progress.ExportProgress`), cleared before the report;
+    ``quiet``: neither line nor report. 0 = done, 1 = written but the log was damaged, 2 = error.
     """
     from rig.log.export import asc_channel_text, default_output, export_log
     from rig.log.reader import cap_problems
@@ -107,8 +143,15 @@ def run_export(
     target = out if out is not None else str(default_output(path, fmt))
     dest: str | TextIO = sys.stdout if target == "-" else target
     used: dict[str, str] = {}
-    n = export_log(path, dest, fmt, messages=messages, problems=problems, channels=mapping,
-                   channels_used=used)  # LogError: "rig: error:", exit 2
+    if quiet or target == "-" or not sys.stdout.isatty():
+        n = export_log(path, dest, fmt, messages=messages, problems=problems, channels=mapping,
+                       channels_used=used)  # LogError: "rig: error:", exit 2
+    else:
+        n = _export_with_progress(path, dest, fmt, messages, problems, mapping, used)
+    if quiet:
+        for problem in cap_problems(problems):
+            print(f"rig log export: warning: {problem}", file=sys.stderr)
+        return 1 if problems else 0
     if fmt == "csv":
         what = "message rows" if target != "-" and Path(target).is_dir() else "signal rows"
     else:

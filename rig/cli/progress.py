@@ -1,9 +1,13 @@
-"""One-line progress displays on a terminal for long commands (``rig run``, ``rig test``).
+"""One-line progress displays on a terminal for long commands (``rig run``, ``rig test``,
+``rig log export``, ``rig replay``).
 
 The line is drawn by a thread of its own (:class:`ProgressLine`), never by the rig's loop: the loop
 only hands the latest ``/rig/stats`` window to a sink by reference (:class:`RunProgress`), so a
 terminal that blocks (a slow ssh link, Ctrl-S) stalls the drawing thread, not the run. Shown only
-where the stream is a terminal and ``-q`` is not given.
+where the stream is a terminal and ``-q`` is not given. The other commands' work hands its position
+over the same way: :class:`ExportProgress` reads a :class:`rig.log.export.ExportPosition` the
+exporter stores into, :class:`ReplayProgress` the counters a :class:`rig.replay.player.Player`
+keeps anyway.
 """
 
 from __future__ import annotations
@@ -12,9 +16,12 @@ import math
 import threading
 import time
 from collections.abc import Callable, Mapping
-from typing import Any, Final, TextIO
+from typing import TYPE_CHECKING, Any, Final, TextIO
 
 from rig.sinks import RunInfo, Sink
+
+if TYPE_CHECKING:
+    from rig.log.export import ExportPosition
 
 CLEAR: Final = "\r\033[K"
 """Carriage return and erase to the end of the line: what every redraw starts with."""
@@ -104,6 +111,38 @@ class RunProgress(Sink):
         rtf = f"{sim_s / wall_s:.2f}x real time" if wall_s > 0 else "-"
         return (f"rig run: {sim_s:.1f}{total} s  {rtf}  late p99 {_us(float(w['lateness_us']['p99']))} "
                 f"(worst {_us(self.worst_p99_us)})  E2E errors {w.get('e2e_errors', 0)}  timeouts {w['timeouts']}")
+
+
+class ExportProgress:
+    """``rig log export``'s line: records read (of ``total`` when known), log time read of the
+    log's span and the share of it, e.g.
+    ``rig log export: 412,000 / 1,374,000 messages  12.0 / 60.0 s of log  (20 %)``.
+    ``what`` names the records (``frames``, ``messages``); ``start_ns``/``end_ns`` the log's time
+    span [ns since the Unix epoch] (None: unknown, then only records and log time since the first)."""
+
+    def __init__(self, position: ExportPosition, what: str, *, total: int | None = None,
+                 start_ns: int | None = None, end_ns: int | None = None) -> None:
+        self.position = position
+        self.what = what
+        self.total = total
+        self.start_ns = start_ns
+        self.end_ns = end_ns
+        self.first_ns: int | None = start_ns
+
+    def render(self) -> str | None:
+        p = self.position
+        records, log_ns = p.records, p.log_time_ns  # two reads of what the exporter stores
+        if records <= 0:
+            return None
+        if self.first_ns is None:
+            self.first_ns = log_ns  # no span known: times from the first record seen
+        count = f"{records:,}" + (f" / {self.total:,}" if self.total is not None else "")
+        at_s = max(0, log_ns - self.first_ns) / 1e9
+        if self.start_ns is None or self.end_ns is None:
+            return f"rig log export: {count} {self.what}  {at_s:.1f} s of log"
+        span_s = (self.end_ns - self.start_ns) / 1e9
+        share = min(100.0, 100 * at_s / span_s) if span_s > 0 else 100.0
+        return f"rig log export: {count} {self.what}  {min(at_s, span_s):.1f} / {span_s:.1f} s of log  ({share:.0f} %)"
 
 
 def _us(value: float) -> str:

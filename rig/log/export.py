@@ -57,6 +57,7 @@ import csv
 import itertools
 import json
 from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
 from typing import IO, Any, TextIO
@@ -82,6 +83,17 @@ _SUFFIX = {"csv": ".csv", "candump": ".log", "asc": ".asc"}
 MAX_INTERFACE_NAME = 15
 #: the interface of a frame that has no role stored (candump's default)
 DEFAULT_INTERFACE = "can0"
+
+
+@dataclass(slots=True)
+class ExportPosition:
+    """How far an export has read, for a progress display in another thread: the exporter only
+    stores ``records`` (messages or frames read so far) and ``log_time_ns`` (the log time of the
+    last one [ns since the Unix epoch]; 0 before the first) as it goes. A channel map's first
+    pass over the frames is not counted."""
+
+    records: int = 0
+    log_time_ns: int = 0
 
 
 def _time_s(ns: int) -> str:
@@ -154,11 +166,14 @@ def export_csv(
     messages: Iterable[str] | None = None,
     wide: bool | None = None,
     problems: Problems = None,
+    position: ExportPosition | None = None,
 ) -> int:
     """Write decoded signals as CSV; returns the number of data rows written.
 
     ``wide=None`` means wide when ``out`` is an existing directory, else long/tidy.
+    ``position`` gets the messages read and the last one's log time as the export goes.
     """
+    at = position if position is not None else ExportPosition()
     selected = _select(path, messages)
     topics = [TOPIC_SIGNALS_PREFIX + m for m in selected]
     out_dir = Path(out) if isinstance(out, str | Path) and Path(out).is_dir() else None
@@ -167,7 +182,7 @@ def export_csv(
     if out_dir is not None:
         if not wide:
             raise LogError(f"{out}: is a directory; the long CSV layout needs a file")
-        return _export_wide_dir(path, out_dir, selected, problems)
+        return _export_wide_dir(path, out_dir, selected, problems, at)
     rows = 0
     with _text_out(out) as f:
         w = csv.writer(f, lineterminator="\n")
@@ -175,6 +190,8 @@ def export_csv(
         if not wide:
             w.writerow(["log_time_ns", "time_s", "message", "signal", "value"])
             for topic, log_time, values in iter_messages(path, topics, problems=problems):
+                at.records += 1
+                at.log_time_ns = log_time
                 t_s = _time_s(log_time)
                 message = topic[prefix:]
                 for name, value in values.items():
@@ -187,6 +204,8 @@ def export_csv(
         w.writerow(["log_time_ns", "time_s", "message", *columns])
         dropped: list[str] = []
         for topic, log_time, values in iter_messages(path, topics, problems=problems):
+            at.records += 1
+            at.log_time_ns = log_time
             message = topic[prefix:]
             row = [str(log_time), _time_s(log_time), message]
             row.extend(_cell(values.get(c)) for c in columns)
@@ -209,7 +228,8 @@ def _dropped(path: PathLike, dropped: list[str], problems: Problems) -> None:
 
 
 def _export_wide_dir(
-    path: PathLike, out: Path, selected: dict[str, list[str]], problems: Problems
+    path: PathLike, out: Path, selected: dict[str, list[str]], problems: Problems,
+    at: ExportPosition,
 ) -> int:
     files: dict[str, tuple[IO[str], Any, list[str]]] = {}
     rows = 0
@@ -225,6 +245,8 @@ def _export_wide_dir(
             w.writerow(["log_time_ns", "time_s", *columns])
             files[TOPIC_SIGNALS_PREFIX + message] = (handle, w, columns)
         for topic, log_time, values in iter_messages(path, list(files), problems=problems):
+            at.records += 1
+            at.log_time_ns = log_time
             _f, w, columns = files[topic]
             w.writerow([log_time, _time_s(log_time), *(_cell(values.get(c)) for c in columns)])
             rows += 1
@@ -399,18 +421,22 @@ def export_candump(
     problems: Problems = None,
     channels: Mapping[str, str] | None = None,
     channels_used: dict[str, str] | None = None,
+    position: ExportPosition | None = None,
 ) -> int:
     """Write rx and tx frames in ``candump -L`` format, time ordered; returns frames.
 
     ``channels`` maps roles to interface names (default: each frame's role is its
     interface); ``channels_used`` (a dict) is filled with the role -> interface mapping of
-    the frames written."""
+    the frames written; ``position`` gets the frames read and the last one's log time."""
+    at = position if position is not None else ExportPosition()
     mapping = _channel_map(path, "candump", channels, messages)
     frames = _frames(path, messages, problems)
     n = 0
     used: dict[str, str] = {}
     with _text_out(out) as f:
         for frame in frames:
+            at.records += 1
+            at.log_time_ns = frame.log_time_ns
             interface = (
                 _mapped(path, mapping, frame.channel) if mapping is not None
                 else frame.channel or DEFAULT_INTERFACE
@@ -431,12 +457,15 @@ def export_asc(
     problems: Problems = None,
     channels: Mapping[str, str] | None = None,
     channels_used: dict[str, str] | None = None,
+    position: ExportPosition | None = None,
 ) -> int:
     """Write rx and tx frames as a Vector ASC log (python-can ASCWriter); returns frames.
 
     ``channels`` maps roles to ASC channel numbers (text, integers >= 1); default: the log's
     roles numbered 1, 2, ... in sorted order. ``channels_used`` (a dict) is filled with the
-    role -> channel number mapping (also written into the file as a ``//`` comment)."""
+    role -> channel number mapping (also written into the file as a ``//`` comment);
+    ``position`` gets the frames read and the last one's log time."""
+    at = position if position is not None else ExportPosition()
     import can
 
     mapping = _channel_map(path, "asc", channels, messages) or {}
@@ -459,6 +488,8 @@ def export_asc(
             f.write(f"// rig roles: {asc_channel_text(mapping)}\n")
         try:
             for frame in itertools.chain([] if first is None else [first], frames):
+                at.records += 1
+                at.log_time_ns = frame.log_time_ns
                 msg = frame.to_can_message()
                 msg.channel = int(_mapped(path, mapping, frame.channel)) - 1  # ASCWriter adds 1
                 writer.on_message_received(msg)
@@ -491,10 +522,12 @@ def export_log(
     problems: Problems = None,
     channels: Mapping[str, str] | None = None,
     channels_used: dict[str, str] | None = None,
+    position: ExportPosition | None = None,
 ) -> int:
     """Export the log in format ``fmt`` (one of :data:`FORMATS`) to ``out``; returns the
     rows (CSV) or frames written. ``channels`` maps roles to candump interfaces or ASC
-    channel numbers (CSV has none: LogError); ``channels_used`` gets the mapping used.
+    channel numbers (CSV has none: LogError); ``channels_used`` gets the mapping used;
+    ``position`` (:class:`ExportPosition`) how far the export has read, as it goes.
     Raises LogError for an unknown format or when ``out`` is the log itself."""
     if fmt not in FORMATS:
         raise LogError(f"{path}: export format must be one of {', '.join(FORMATS)}, got {fmt!r}")
@@ -506,18 +539,19 @@ def export_log(
                 f"{path}: a channel map is for the frame exports (candump, asc); csv has no "
                 "channels"
             )
-        return export_csv(path, out, messages=messages, problems=problems)
+        return export_csv(path, out, messages=messages, problems=problems, position=position)
     if fmt == "candump":
         return export_candump(path, out, messages=messages, problems=problems,
-                              channels=channels, channels_used=channels_used)
+                              channels=channels, channels_used=channels_used, position=position)
     return export_asc(path, out, messages=messages, problems=problems, channels=channels,
-                      channels_used=channels_used)
+                      channels_used=channels_used, position=position)
 
 
 __all__ = [
     "DEFAULT_INTERFACE",
     "FORMATS",
     "MAX_INTERFACE_NAME",
+    "ExportPosition",
     "asc_channel_text",
     "candump_line",
     "check_asc_channel",
