@@ -29,7 +29,7 @@ from types import FrameType
 from rig.errors import RigError, RunError
 
 #: command modules of this package, in the order ``rig --help`` lists them
-COMMANDS = ("run", "test", "replay", "dbc", "log", "plot", "rt-check")
+COMMANDS = ("run", "test", "replay", "monitor", "dbc", "log", "plot", "rt-check")
 #: exit code when the output's reader closed the pipe before the command finished (128 + SIGPIPE)
 EXIT_BROKEN_PIPE = 141
 
