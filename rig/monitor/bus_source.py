@@ -5,7 +5,8 @@ The thread reads frames (:meth:`rig.bus.RigBus.recv` / ``drain``, at most :data:
 time) and per frame does only the small work: the message by id, the length check, the E2E check
 (profile 1, :class:`rig.e2e.E2EReceiver` and :class:`rig.e2e_state.E2EStateMachine` with the default
 settings, for messages whose DBC layout has ``<Msg>_CRC`` / ``<Msg>_Counter``), the receive time.
-Every :data:`FLUSH_NS` (100 ms) it decodes only the latest good frame of each message and hands
+Every :data:`FLUSH_NS` (100 ms) it decodes only the latest good frame (the right length, and for an
+E2E-protected message a status of :data:`rig.e2e.ACCEPTED`) of each message and hands
 the screen one :class:`~rig.monitor.source.FramesSeen` and one
 :class:`~rig.monitor.source.SignalsUpdate` per message that had frames, so a flood costs its frames'
 small work and never more drawing.
@@ -33,7 +34,7 @@ from rig.bus import RigBus, open_bus
 from rig.codec.database import CompiledDatabase, compile_database
 from rig.codec.message import CompiledMessage
 from rig.dbc import load_dbc
-from rig.e2e import E2EReceiver, E2EStatus, e2e_spec
+from rig.e2e import ACCEPTED, E2EReceiver, E2EStatus, e2e_spec
 from rig.e2e_state import E2EState, E2EStateMachine
 from rig.errors import RigError
 from rig.monitor.source import (
@@ -230,8 +231,10 @@ class BusSource(Source):
                 rx.timed_out = False
                 self._pending.append(EventUpdate(t, "timeout_end", f'message "{rx.msg.name}" received again',
                                                  message=rx.msg.name))
+            usable = True
             if rx.receiver is not None and rx.sm is not None:
                 status = rx.receiver.check(data)
+                usable = status in ACCEPTED  # the values of a frame failing its E2E check are not shown
                 before = rx.sm.state
                 after = rx.sm.check(status)
                 if after is not before:
@@ -239,8 +242,8 @@ class BusSource(Source):
             if len(data) != rx.msg.length:
                 rx.bad += 1
                 self._bad += 1
-                continue
-            rx.last_data = data
+            elif usable:
+                rx.last_data = data
 
     def _e2e_event(self, t: int, rx: _Rx, before: E2EState, after: E2EState, status: E2EStatus) -> None:
         name = rx.msg.name
