@@ -22,6 +22,7 @@ from rig.sinks import RunInfo, Sink
 
 if TYPE_CHECKING:
     from rig.log.export import ExportPosition
+    from rig.replay.player import Player
 
 CLEAR: Final = "\r\033[K"
 """Carriage return and erase to the end of the line: what every redraw starts with."""
@@ -143,6 +144,37 @@ class ExportProgress:
         span_s = (self.end_ns - self.start_ns) / 1e9
         share = min(100.0, 100 * at_s / span_s) if span_s > 0 else 100.0
         return f"rig log export: {count} {self.what}  {min(at_s, span_s):.1f} / {span_s:.1f} s of log  ({share:.0f} %)"
+
+
+class ReplayProgress:
+    """``rig replay``'s line: frames done of the schedule, log time of the last one of the last
+    scheduled frame's, the loop pass (with ``--loop``) and the timing error p99 of every frame so
+    far, e.g. ``rig replay: 12,345 / 100,000 frames  6.2 / 50.0 s  late p99 35 us``. Reads
+    :meth:`rig.replay.player.Player.position` and the errors recorded since the last redraw
+    (:class:`rig.replay.timing.ErrorTally`: O(new frames), numpy): the player's loop does no more
+    per frame than without the line."""
+
+    def __init__(self, player: Player) -> None:
+        from rig.replay.timing import ErrorTally
+
+        self.player = player
+        self.tally = ErrorTally()
+        self.seen = 0
+
+    def render(self) -> str | None:
+        pos = self.player.position()
+        if pos.frames_done <= 0:
+            return None
+        recorder = self.player.recorder
+        if recorder is not None:
+            errors, self.seen = recorder.errors_since(self.seen)
+            self.tally.add(errors)
+        frames = f"{pos.frames_done:,}" + (f" / {pos.frames_total:,}" if pos.frames_total is not None else "")
+        passes = "" if pos.passes == 1 else \
+            f"  pass {pos.pass_index + 1}" + (f"/{pos.passes}" if pos.passes else "")
+        late = f"  late p99 {_us(self.tally.percentile_us(0.99))}" if self.tally.count else ""
+        return (f"rig replay: {frames} frames{passes}  {pos.log_ns / 1e9:.1f} / {pos.log_end_ns / 1e9:.1f} s"
+                f"{late}")
 
 
 def _us(value: float) -> str:

@@ -28,9 +28,13 @@ import math
 import sys
 import tempfile
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from rig.errors import ConfigError, DbcError, LogError
+
+if TYPE_CHECKING:
+    from rig.replay.player import Player
+    from rig.replay.timing import ReplayTiming
 
 #: exit codes of a replay ended by a signal or a quit in step mode
 EXIT_STOPPED = {"SIGINT": 130, "SIGTERM": 143, "quit": 130}
@@ -173,6 +177,24 @@ def _run(args: argparse.Namespace) -> int:
     return run_replay(args)
 
 
+def _run_with_progress(player: Player) -> ReplayTiming:
+    """``player.run()`` with a progress line on stdout (a terminal), drawn by its own thread from
+    what the player counts anyway (:class:`rig.cli.progress.ReplayProgress`); cleared when the
+    run ends, before the timing report. Warnings (stderr) clear the line first."""
+    from rig.cli.progress import ProgressLine, ReplayProgress
+
+    progress = ReplayProgress(player)
+    with ProgressLine(sys.stdout, progress.render, name="rig-replay-progress") as line:
+        warn = player.warn
+
+        def warn_below_the_line(text: str) -> None:
+            line.clear()
+            warn(text)
+
+        player.warn = warn_below_the_line
+        return player.run()
+
+
 def run_replay(args: argparse.Namespace) -> int:
     """``rig replay LOG --bus ...`` (see the module docstring for the exit codes)."""
     from rig.log.reader import cap_problems
@@ -237,7 +259,10 @@ def run_replay(args: argparse.Namespace) -> int:
             print(f"rig replay: {args.log} ({fmt}): {schedule.pass_frames} of {len(table)} frames "
                   f"{passes}, speed {speed:g}, to {', '.join(str(t.spec) if t.channel is None else f'{t.channel}={t.spec}' for t in targets)}",
                   flush=True)
-        timing = player.run()
+        if args.quiet or args.step or not sys.stdout.isatty():
+            timing = player.run()
+        else:
+            timing = _run_with_progress(player)
     if not args.quiet:
         print(timing.format())
         if args.output is not None:

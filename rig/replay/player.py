@@ -31,6 +31,11 @@ Stopping
     stops the replay: ``stopped_by`` ``log error``. In step mode ``q`` or the end of the input
     stops it: ``quit`` (an interrupted run, exit 130 in the CLI).
 
+Progress
+    :meth:`Player.position` (from any thread, e.g. a progress line's) reads what the loop counts
+    anyway (frames sent and failed, the timing recorder): the frames done, the log time of the
+    last one, the loop pass. Nothing is added to the per-frame work.
+
 Output log (``log_path``)
     :class:`rig.log.writer.RunLogWriter` (128 KiB chunks: SIGKILL loses at most that): every frame
     sent on ``/can/tx`` at its emission time (Unix epoch ns; ``bus`` = the target's name: the
@@ -186,6 +191,21 @@ def format_frame(k: int, log_s: float, channel: str, msg: can.Message, name: str
     return f"#{k} ({log_s:.6f}) {channel} {body}" + (f"  {name}" if name else "")
 
 
+@dataclass(frozen=True)
+class ReplayPosition:
+    """How far a replay is (:meth:`Player.position`): ``frames_done`` sent or refused of
+    ``frames_total`` (None: endless), the log time of the last frame done [ns from the log's
+    start] of ``log_end_ns`` (the last scheduled frame's), and its loop ``pass_index`` (0-based)
+    of ``passes`` (0: forever)."""
+
+    frames_done: int
+    frames_total: int | None
+    log_ns: int
+    log_end_ns: int
+    pass_index: int
+    passes: int
+
+
 @dataclass
 class _Chunk:
     """Consecutive frames of the schedule as plain ints (numpy scalars cost ~100 ns each)."""
@@ -253,7 +273,8 @@ class Player:
         self.step = step
         self._keys = keys
         self._out = out
-        self._warn = warn if warn is not None else _stderr_warning
+        self.warn: Callable[[str], None] = warn if warn is not None else _stderr_warning
+        """Gets each one-line warning (may be replaced before :meth:`run`)."""
         self._metadata = dict(metadata or {})
         self._attachments = dict(attachments or {})
         if lead_in_ns < 0:
@@ -266,6 +287,11 @@ class Player:
         self._ran = False
         self._send_errors: dict[int, int] = {}
         self.timing = ReplayTiming(wait=wait, step=step)
+        self.recorder: TimingRecorder | None = None
+        """The run's per-frame errors (set when :meth:`run` starts; read them from another thread
+        with :meth:`TimingRecorder.errors_since`)."""
+        rows = schedule.index
+        self._log_end_ns = int(table.t_ns[rows].max()) - table.start_ns if len(rows) else 0
         self._bind_targets(targets)
         self._check_ids()
 
@@ -317,6 +343,21 @@ class Player:
                     f"frames of 0x{ident:X}, less than or equal to 0x{_STANDARD_ID_MAX:X}, but got 0x{new:X}."
                 )
 
+    def position(self) -> ReplayPosition:
+        """Where the replay is now (see :class:`ReplayPosition`); safe from another thread while
+        :meth:`run` runs (it reads two counters and the schedule's arrays)."""
+        t = self.timing
+        done = t.frames_sent + t.frames_failed
+        s = self.schedule
+        total = None if s.repeat else len(s)
+        log_ns = 0
+        pass_index = 0
+        if done > 0 and len(s):
+            k = done - 1 if total is None else min(done, total) - 1
+            row, _offset, pass_index = s.frame(k)
+            log_ns = int(self.table.t_ns[row]) - self.table.start_ns
+        return ReplayPosition(done, total, log_ns, self._log_end_ns, pass_index, s.loops)
+
     # ------------------------------------------------------------------ lifecycle
     def stop(self, reason: str = "stop") -> None:
         """Stop after the frame being sent (from a signal handler or another thread)."""
@@ -357,11 +398,12 @@ class Player:
 
             old = {sig: signal.signal(sig, on_signal) for sig in (signal.SIGINT, signal.SIGTERM)}
         recorder = TimingRecorder(None if self.schedule.repeat else len(self.schedule))
+        self.recorder = recorder
         try:
             self._loop(recorder)
         except LogError as exc:
             self._stop = "log error"
-            self._warn(str(exc))
+            self.warn(str(exc))
         except BaseException:
             self._stop = "error"
             raise
@@ -413,7 +455,7 @@ class Player:
             writer.add_metadata("replay_stats", {k: json.dumps(v) for k, v in summary.items()})
         except LogError as exc:
             self.timing.stopped_by = "log error"
-            self._warn(str(exc))
+            self.warn(str(exc))
         finally:
             self.close()
 
@@ -554,7 +596,7 @@ class Player:
                 self._send_errors[msg.arbitration_id] = count
                 if count <= _REPORT_FIRST or count % _REPORT_EVERY == 0:
                     more = f" ({count} send errors on this id)" if count > 1 else ""
-                    self._warn(f"{o.error} (frame {o.k}, log row {o.row}){more}")
+                    self.warn(f"{o.error} (frame {o.k}, log row {o.row}){more}")
                     if writer is not None:
                         writer.event(log_ns, "send_error", o.error, id=msg.arbitration_id,
                                      bus=o.target, count=count)
@@ -578,6 +620,7 @@ __all__ = [
     "MAX_BURST",
     "OpenedTargets",
     "Player",
+    "ReplayPosition",
     "TargetSpec",
     "Targets",
     "format_frame",

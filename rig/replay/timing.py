@@ -9,6 +9,10 @@ longer than :data:`MAX_TIMED_FRAMES` keeps the last :data:`MAX_TIMED_FRAMES` err
 plus the first 100 for the drift. Percentiles are nearest-rank over the kept errors; *drift* is
 the median error of the last 100 frames minus that of the first 100 (0 with fewer than 200
 frames): a schedule computed by accumulating gaps would show it growing with the run.
+
+While a replay runs, another thread (a progress line) may read the errors recorded since it last
+looked (:meth:`TimingRecorder.errors_since`: nothing is added to the player's per-frame work) and
+count them into an :class:`ErrorTally`, whose percentiles cover every error so far within 0.4 %.
 """
 
 from __future__ import annotations
@@ -119,6 +123,22 @@ class TimingRecorder:
         if error_ns > self.max_ns or count == 0:
             self.max_ns = error_ns
 
+    def errors_since(self, seen: int) -> tuple[npt.NDArray[np.int64], int]:
+        """(the errors recorded after the first ``seen`` [ns], the count now), for a reader in
+        another thread while frames are being added: ``count`` is raised only after its error is
+        stored. At most the last ``capacity`` errors (a reader more than a ring behind loses the
+        oldest); a copy."""
+        count = self.count
+        cap = self._cap
+        new = min(count - seen, cap)
+        if new <= 0:
+            return np.zeros(0, dtype=np.int64), count
+        start = (count - new) % cap
+        end = start + new
+        if end <= cap:
+            return self._errors[start:end].copy(), count
+        return np.concatenate((self._errors[start:], self._errors[: end - cap])), count
+
     def kept(self) -> npt.NDArray[np.int64]:
         """The errors kept, oldest first."""
         if self.count <= self._cap:
@@ -144,6 +164,51 @@ class TimingRecorder:
             last = kept[-DRIFT_FRAMES:]
             timing.drift_us = (float(np.median(last)) - float(np.median(self._first))) / 1000.0
         return timing
+
+
+#: ErrorTally: values below this are counted exactly [ns]; above, 128 buckets per power of two
+_EXACT_NS = 256
+_SUB_BITS = 7
+#: ErrorTally: the largest value told apart [ns] (~18 min); larger ones fall in the last bucket
+_TALLY_MAX_NS = (1 << 40) - 1
+
+
+class ErrorTally:
+    """Counts of timing errors [ns] in fixed log-linear buckets (exact below 256 ns, then 128 per
+    power of two: within 0.4 %), added a numpy array at a time: a progress line's p99 of every
+    frame so far at O(new frames) per redraw. Negative errors (early frames) count as 0."""
+
+    def __init__(self) -> None:
+        top = _TALLY_MAX_NS.bit_length() - _SUB_BITS  # shifts 1 .. top
+        self._counts: npt.NDArray[np.int64] = np.zeros(_EXACT_NS + top * (1 << _SUB_BITS), dtype=np.int64)
+        self.count = 0
+
+    @staticmethod
+    def _buckets(values_ns: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:
+        v = np.clip(values_ns, 0, _TALLY_MAX_NS)
+        _mantissa, exp = np.frexp(v.astype(np.float64))  # v = m * 2**exp, 0.5 <= m < 1: exact below 2**53
+        shift = np.maximum(exp.astype(np.int64) - (_SUB_BITS + 1), 0)
+        sub = (v >> shift) - (1 << _SUB_BITS)  # 0..127 where shift > 0
+        out: npt.NDArray[np.int64] = np.where(shift > 0, _EXACT_NS + (shift - 1) * (1 << _SUB_BITS) + sub, v)
+        return out
+
+    def add(self, values_ns: npt.NDArray[np.int64]) -> None:
+        """Count these errors [ns]."""
+        if len(values_ns):
+            self._counts += np.bincount(self._buckets(values_ns), minlength=len(self._counts))
+            self.count += len(values_ns)
+
+    def percentile_us(self, q: float) -> float:
+        """Nearest-rank ``q`` quantile (0 <= q <= 1) [µs]: the middle of its bucket; 0.0 while empty."""
+        if not self.count:
+            return 0.0
+        rank = min(self.count, max(1, math.ceil(q * self.count)))
+        i = int(np.searchsorted(np.cumsum(self._counts), rank))
+        if i < _EXACT_NS:
+            return i / 1000.0
+        shift, sub = divmod(i - _EXACT_NS, 1 << _SUB_BITS)
+        low = ((1 << _SUB_BITS) + sub) << (shift + 1)
+        return (low + ((1 << (shift + 1)) - 1) / 2) / 1000.0
 
 
 class Waiter:
@@ -180,4 +245,4 @@ class Waiter:
         return True
 
 
-__all__ = ["DRIFT_FRAMES", "MAX_TIMED_FRAMES", "ReplayTiming", "TimingRecorder", "Waiter"]
+__all__ = ["DRIFT_FRAMES", "MAX_TIMED_FRAMES", "ErrorTally", "ReplayTiming", "TimingRecorder", "Waiter"]
