@@ -96,3 +96,71 @@ def test_progress_line_draws_from_its_thread_and_clears_once() -> None:
     assert out.getvalue() == f"{CLEAR}a{CLEAR}b{CLEAR}"
     line.close()  # safe twice
     assert out.getvalue().endswith(CLEAR) and out.getvalue().count(CLEAR) == 3
+
+
+# ---------------------------------------------------------------------- rig log export
+EXPORT_LINE = re.compile(r"\r\x1b\[Krig log export: ([\d,]+) / ([\d,]+) messages  (\d+\.\d) / 90\.0 s of log  \((\d+) %\)")
+
+
+@pytest.fixture(scope="module")
+def long_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """90 s of the EMFS rig in virtual time (~40,000 signal messages: its CSV export takes ~1 s)."""
+    path = tmp_path_factory.mktemp("progress") / "long.mcap"
+    done = subprocess.run([sys.executable, "-m", "rig", "run", str(ROOT / "configs" / "emfs_fuel.yaml"), "--clock",
+                           "virtual", "--duration", "90", "--log", str(path), "-q"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=300, check=False)
+    assert done.returncode == 0, done.stderr
+    return path
+
+
+def export(log: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "rig", "log", "export", str(log), *extra]
+
+
+def test_log_export_on_a_terminal_shows_progress_and_clears_it_before_the_report(long_log: Path,
+                                                                                   tmp_path: Path) -> None:
+    from rig.log.reader import read_info
+
+    signals = sum(c.count for c in read_info(long_log).channels if c.topic.startswith("/signals/"))
+    code, text = on_a_tty(export(long_log, "-o", str(tmp_path / "out.csv")))
+    assert code == 0, text
+    lines = [(int(n.replace(",", "")), int(total.replace(",", "")), float(at), int(share))
+             for n, total, at, share in EXPORT_LINE.findall(text)]
+    assert lines, text
+    assert all(total == signals for _, total, _, _ in lines)  # the count from the log's summary
+    assert [n for n, *_ in lines] == sorted(n for n, *_ in lines) and all(0 < n <= signals for n, *_ in lines)
+    assert all(abs(share - 100 * at / 90) <= 1 for _, _, at, share in lines)  # the share of the log's span
+    report = text.index("wrote ")
+    assert text[:report].endswith(CLEAR) and "rig log export:" not in text[report:]
+
+
+def test_no_export_progress_with_q_a_pipe_or_the_export_on_stdout(long_log: Path, tmp_path: Path) -> None:
+    out = str(tmp_path / "out.log")
+    code, text = on_a_tty(export(long_log, "--format", "candump", "-o", out, "-q"))
+    assert code == 0 and text == ""  # -q: no line, no report
+    piped = subprocess.run(export(long_log, "--format", "candump", "-o", out), capture_output=True, text=True,
+                           cwd=ROOT, timeout=120, check=False)
+    assert piped.returncode == 0 and "rig log export:" not in piped.stdout and "\x1b" not in piped.stdout
+    assert piped.stdout.startswith("wrote ") and " frames (candump)" in piped.stdout
+    code, text = on_a_tty(export(long_log, "--format", "candump", "-o", "-"))
+    assert code == 0 and "rig log export:" not in text and CLEAR not in text  # the export itself is on stdout
+    assert text.startswith("(") and text.count("\n") == int(piped.stdout.split()[1])  # candump lines only
+
+
+def test_export_progress_renders_the_position() -> None:
+    from rig.cli.progress import ExportProgress
+    from rig.log.export import ExportPosition
+
+    at = ExportPosition()
+    start = 1_700_000_000_000_000_000
+    p = ExportProgress(at, "frames", total=4_000, start_ns=start, end_ns=start + 60_000_000_000)
+    assert p.render() is None  # nothing read yet
+    at.records, at.log_time_ns = 1_234, start + 12_000_000_000
+    assert p.render() == "rig log export: 1,234 / 4,000 frames  12.0 / 60.0 s of log  (20 %)"
+    at.records, at.log_time_ns = 4_100, start + 61_000_000_000  # a log that grew past its summary
+    assert p.render() == "rig log export: 4,100 / 4,000 frames  60.0 / 60.0 s of log  (100 %)"
+    unknown = ExportProgress(at, "messages")  # no span: log time from the first record seen
+    at.records, at.log_time_ns = 10, start + 5_000_000_000
+    assert unknown.render() == "rig log export: 10 messages  0.0 s of log"
+    at.records, at.log_time_ns = 20, start + 7_500_000_000
+    assert unknown.render() == "rig log export: 20 messages  2.5 s of log"
