@@ -476,7 +476,8 @@ class Rig:
                 inputs = np_.model_class.declared_ports(np_.params)[0]
                 ports = {p: PortInfo("input" if p in inputs else "output", port.unit, bound.get(p, ""))
                          for p, port in np_.ports.items()}
-                nodes.append(NodeInfo(node.name, np_.model, tuple(node.model.params.table()), ports))
+                sample = {**node.model.outputs, **node.model.states()} if np_.log_every else {}
+                nodes.append(NodeInfo(node.name, np_.model, tuple(node.model.params.table()), ports, sample))
         return RunInfo(
             name=self.config.name,
             config_path=self.config.path,
@@ -488,7 +489,15 @@ class Rig:
             dbc_files={d.path.name: d.path.read_bytes() for d in plan.databases},
             role_summary=plan.summary(),
             nodes=tuple(nodes),
+            signals=self._logged_signals(),
+            stats_sample=RunStats(period_ns=plan.period_ns, clock="virtual").window(),
         )
+
+    def _logged_signals(self) -> dict[str, tuple[str, ...]]:
+        """The messages whose signals sinks get (sent here, or received from outside): name -> signals."""
+        messages = {tx.name: tx.message for r in self.plan.roles for tx in r.tx}
+        messages.update((str(rx.message.name), rx.message) for r in self.plan.roles for rx in r.rx if not rx.local)
+        return {name: m.signal_names for name, m in sorted(messages.items())}
 
     def _make_view(self) -> RigView:
         stores: dict[str, Mapping[str, Any]] = {}

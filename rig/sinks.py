@@ -40,12 +40,15 @@ class PortInfo:
 
 @dataclass(frozen=True)
 class NodeInfo:
-    """A node of the run: its model, parameter table (name, value, unit, source) and ports."""
+    """A node of the run: its model, parameter table (name, value, unit, source) and ports;
+    ``sample``: its outputs and states before the first step (what ``/nodes/<node>`` carries), empty
+    for a node whose samples are not logged."""
 
     name: str
     model: str
     params: tuple[tuple[str, Any, str, str], ...]
     ports: Mapping[str, PortInfo]
+    sample: Mapping[str, Any] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -62,6 +65,11 @@ class RunInfo:
     dbc_files: Mapping[str, bytes]  # file name -> content
     role_summary: Mapping[str, Mapping[str, list[str]]]
     nodes: tuple[NodeInfo, ...]
+    #: the messages whose decoded signals the run gives to sinks (``/signals/<Message>``): name ->
+    #: signal names in DBC order (a gateway may forward more: those come on first use)
+    signals: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    #: the shape of a ``/rig/stats`` window (the values of an empty one)
+    stats_sample: Mapping[str, Any] = field(default_factory=dict)
 
 
 class Sink:

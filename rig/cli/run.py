@@ -11,9 +11,13 @@ from rig.errors import BusError, ConfigError
 
 if TYPE_CHECKING:
     from rig.binding import RunPlan
+    from rig.live import LiveSink
     from rig.realtime import RealtimeSettings
     from rig.replay.feed import ReplayFeed
+    from rig.sinks import Sink
 
+#: where ``--live`` listens when no address is given
+DEFAULT_LIVE = "127.0.0.1:8765"
 #: exit codes of a run ended by a signal (128 + the signal's number), as shells report them
 EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
 
@@ -47,6 +51,15 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
     rp.add_argument("--replay-speed", type=float, default=1.0, metavar="X", help="log time scale (2 = twice as fast)")
     rp.add_argument("--replay-e2e", choices=("keep", "reprotect"), default="keep",
                     help="keep the logged E2E counters and CRCs, or protect every frame anew")
+    lv = r.add_argument_group("live stream", "watch the run while it runs: Foxglove (Open connection -> "
+                              "Foxglove WebSocket) or rig monitor --live")
+    lv.add_argument("--live", nargs="?", const="", metavar="[HOST:]PORT",
+                    help="serve the run's channels (those of its MCAP log) on a Foxglove WebSocket, "
+                         f"default {DEFAULT_LIVE}; a host other than loopback must be named (e.g. "
+                         "0.0.0.0:8765): the stream has no authentication")
+    lv.add_argument("--live-backlog", type=int, default=4096, metavar="N",
+                    help="messages kept per client before a client that falls behind loses its oldest "
+                         "(default 4096)")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(func=_run)
 
@@ -85,6 +98,25 @@ def _replay_feed(args: argparse.Namespace, plan: RunPlan) -> ReplayFeed:
                           f"from outside ({', '.join(plan.role_names)})")
     rewriter = FrameRewriter(databases, e2e=args.replay_e2e) if args.replay_e2e != "keep" else None
     return ReplayFeed(table, index, speed=args.replay_speed, rewriter=rewriter)
+
+
+def _live_sink(args: argparse.Namespace) -> LiveSink | None:
+    """``--live [HOST:]PORT``: the live stream's sink (its server starts with the rig)."""
+    if args.live is None:
+        return None
+    from rig.live import LiveSink, parse_address
+
+    if not 1 <= args.live_backlog <= 1_000_000:
+        raise ConfigError(f"--live-backlog: expected a number of messages in 1..1000000, but got {args.live_backlog}.")
+    return LiveSink(parse_address(args.live or DEFAULT_LIVE), backlog=args.live_backlog)
+
+
+def _exposure(live: LiveSink) -> str:
+    """Who can watch: the stream has no authentication."""
+    if live.address.loopback:
+        return "no authentication: any user of this machine can watch"
+    return (f"no authentication: anyone who can reach {live.address.host} port {live.address.port} "
+            "can watch the run")
 
 
 def _realtime(args: argparse.Namespace, configured: RealtimeSettings) -> RealtimeSettings:
@@ -131,10 +163,15 @@ def _run(args: argparse.Namespace) -> int:
     # the progress line on a terminal (its own thread draws it: the loop only hands over stats windows)
     progress = RunProgress(plan.duration_ns / 1e9 if plan.duration_ns else None) \
         if not args.quiet and sys.stdout.isatty() else None
-    sinks = [progress] if progress is not None else []
+    sinks: list[Sink] = [progress] if progress is not None else []
+    live = _live_sink(args)
+    if live is not None:
+        sinks.append(live)
     with Rig(plan, log_path=log_path, feeds=feeds, realtime=_realtime(args, cfg.realtime), sinks=sinks) as rig:
         for warning in rig.realtime.warnings:
             print(f"rig run: warning: realtime: {warning}", file=sys.stderr, flush=True)
+        if live is not None:  # also with -q: where to connect (a port 0 is the system's pick)
+            print(f"live: {live.url} (Foxglove WebSocket); {_exposure(live)}", flush=True)
         if not args.quiet:
             print(f"rig: {cfg.name}: roles {', '.join(rig.role_names)} on {args.bus or cfg.bus}, "
                   f"{plan.clock.kind} clock, period {cfg.period_ns // 1000} us", flush=True)
@@ -158,6 +195,9 @@ def _run(args: argparse.Namespace) -> int:
             print(f"  {name}: {outs}")
         if result.log_path is not None:
             print(f"log: {result.log_path}")
+        report = live.report() if live is not None else None
+        if report is not None:
+            print(report.line())
     code = EXIT_SIGNAL.get(result.stats.stopped_by)
     if code is not None:
         print(f"rig: interrupted ({result.stats.stopped_by}); the log is complete", flush=True)

@@ -1,0 +1,193 @@
+"""``rig run CONFIG --live``: the Foxglove live stream, as a client of the published protocol sees it.
+
+The client (tests/foxglove_client.py) is written against the Foxglove WebSocket spec, not the rig's
+code. What it receives is checked against the MCAP log of the same run: the same channels with the
+same schemas, advertised before the first message, and every message it got is one the log holds
+(topic, log time and JSON bytes).
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+from mcap.reader import make_reader
+
+sys.path.insert(0, str(Path(__file__).parent))
+from foxglove_client import Client
+
+from rig.errors import ConfigError
+from rig.live import LiveAddress, parse_address
+
+ROOT = Path(__file__).resolve().parents[1]
+RIG = [sys.executable, "-m", "rig"]
+
+
+class RunningRig:
+    """``rig run ... --live 127.0.0.1:0`` as a process; its URL from its output."""
+
+    def __init__(self, *args: str) -> None:
+        self.proc = subprocess.Popen([*RIG, "run", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                                     stderr=subprocess.PIPE, text=True)
+        assert self.proc.stdout is not None
+        self.head: list[str] = []
+        for line in self.proc.stdout:
+            self.head.append(line)
+            m = re.search(r"live: (ws://\S+)", line)
+            if m:
+                self.url = m.group(1)
+                break
+        else:
+            self.proc.wait()
+            pytest.fail(f"no live line: {''.join(self.head)} {self.proc.stderr.read() if self.proc.stderr else ''}")
+
+    def finish(self, timeout: float = 120) -> tuple[int, str, str]:
+        out, err = self.proc.communicate(timeout=timeout)
+        return self.proc.returncode, "".join(self.head) + out, err
+
+
+def mcap_messages(path: Path) -> tuple[dict[str, tuple[str, str]], set[tuple[str, int, bytes]]]:
+    """The log's channels (topic -> schema name, schema text) and its messages, read with the mcap package."""
+    channels: dict[str, tuple[str, str]] = {}
+    messages: set[tuple[str, int, bytes]] = set()
+    with path.open("rb") as f:
+        for schema, channel, message in make_reader(f).iter_messages():
+            assert schema is not None
+            channels[channel.topic] = (schema.name, schema.data.decode())
+            messages.add((channel.topic, message.log_time, message.data))
+    return channels, messages
+
+
+def test_live_stream_matches_the_log(tmp_path: Path) -> None:
+    """A client subscribes every channel, fetches the run's assets, and receives the run: the
+    channels of the log were all advertised in the first advertise, with the log's schemas, and
+    every message received is the log's (same topic, log time and bytes)."""
+    log = tmp_path / "run.mcap"
+    rig = RunningRig("configs/emfs_full.yaml", "--clock", "wall", "--duration", "4", "--log", str(log),
+                     "--live", "127.0.0.1:0")
+    client = Client.connect(rig.url)
+    client.subscribe_all()
+    client.fetch_asset("rig://run", 1)
+    client.fetch_asset("rig://dbc/agt1500_emfs.dbc", 2)
+    client.fetch_asset("rig://nothing", 3)
+    client.read_until_closed()
+    code, out, err = rig.finish()
+    assert code == 0, out + err
+    assert client.server_info["name"] == "rig emfs_full"
+
+    channels, logged = mcap_messages(log)
+    # every channel of the log was in the first advertise, with the log's schema
+    assert set(channels) <= set(client.first_advertise), set(channels) - set(client.first_advertise)
+    advertised = {c.topic: c for c in client.channels.values()}
+    for topic, (name, schema) in channels.items():
+        a = advertised[topic]
+        assert (a.schema_name, a.encoding, a.schema_encoding) == (name, "json", "jsonschema"), topic
+        assert json.loads(a.schema) == json.loads(schema), topic
+
+    # what came is the log's, byte for byte; and a good part of the run came
+    got = {(r.topic, r.log_time_ns, r.payload) for r in client.received}
+    assert len(got) == len(client.received)
+    assert got <= logged, sorted(got - logged)[:3]
+    topics = {r.topic for r in client.received}
+    for topic in ("/can/tx", "/signals/EMFS_Fuel", "/signals/DECU_FuelCmd", "/nodes/decu", "/rig/stats"):
+        assert topic in topics, topic
+    fuel = [json.loads(r.payload) for r in client.received if r.topic == "/signals/EMFS_Fuel"]
+    assert len(fuel) > 200, len(fuel)  # 100 Hz for 4 s, minus the time to connect
+    assert all(f["FuelFlow"] >= 0 for f in fuel)
+    stats = [json.loads(r.payload) for r in client.received if r.topic == "/rig/stats"]
+    assert stats[-1]["final"] is True and stats[-1]["stopped_by"] == "duration"
+
+    # the assets: what a recorded log holds as attachments
+    status, error, data = client.assets[1]
+    assert error == ""
+    run = json.loads(data)
+    assert status == 0 and run["name"] == "emfs_full" and run["clock"] == "wall" and run["dbc"] == ["agt1500_emfs.dbc"]
+    assert run["signals"]["EMFS_Fuel"][2:] == ["FuelFlow", "FuelFlowVoltage", "MeteringValvePosition"]
+    assert run["nodes"]["decu"]["ports"]["demand_pph"]["unit"] == "PPH"
+    assert client.assets[2][0] == 0 and client.assets[2][2] == (ROOT / "dbc/agt1500_emfs.dbc").read_bytes()
+    assert client.assets[3][0] != 0
+
+    assert "no authentication" in out
+    m = re.search(r"live stream ws://\S+: 1 client\(s\), (\d+) messages sent, (\d+) offered", out)
+    assert m, out
+    assert int(m.group(2)) >= len(client.received)
+
+
+def test_a_stalled_client_does_not_hold_the_run(tmp_path: Path) -> None:
+    """One client subscribes and never reads (a small socket buffer, a small backlog); another reads.
+    The run ends at its duration, exit 0; the reader gets the log's messages; the stalled client's
+    full outbox is reported."""
+    log = tmp_path / "run.mcap"
+    rig = RunningRig("configs/emfs_full.yaml", "--clock", "virtual", "--duration", "30", "--log", str(log),
+                     "--live", "127.0.0.1:0", "--live-backlog", "16")
+    stalled = Client.connect(rig.url, rcvbuf=4096)
+    stalled.subscribe_all()
+    reader = Client.connect(rig.url)
+    reader.subscribe_all()
+    thread = threading.Thread(target=reader.read_until_closed, daemon=True)
+    thread.start()
+    code, out, err = rig.finish(timeout=300)
+    thread.join(60)
+    assert code == 0, out + err
+    assert "stopped by duration" in out
+    _, logged = mcap_messages(log)
+    got = {(r.topic, r.log_time_ns, r.payload) for r in reader.received}
+    assert got and got <= logged
+    assert "a client fell behind" in out, out
+    stalled.read_until_closed(timeout_s=10)
+    m = re.search(r"(\d+) offered to clients", out)
+    print(f"stalled client: {len(stalled.received)} received, reader {len(reader.received)}; {out[-300:]}")
+    assert m and len(stalled.received) < int(m.group(1)) / 2  # it lost most of what it was offered
+
+
+def test_address_taken_is_one_line(tmp_path: Path) -> None:
+    """A second run on the same port: exit 2, one line naming the address, no traceback."""
+    first = RunningRig("configs/emfs_full.yaml", "--clock", "wall", "--duration", "30", "--no-log",
+                       "--live", "127.0.0.1:0", "-q")
+    try:
+        port = first.url.rsplit(":", 1)[1]
+        r = subprocess.run([*RIG, "run", "configs/emfs_full.yaml", "--no-log", "--live", f"127.0.0.1:{port}"],
+                           cwd=ROOT, capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2  # the rig's exit code for a setup it refuses
+        assert "Traceback" not in r.stderr
+        lines = r.stderr.strip().splitlines()
+        assert len(lines) == 1 and f"--live 127.0.0.1:{port}: cannot listen" in lines[0], r.stderr
+    finally:
+        first.proc.terminate()
+        first.finish()
+
+
+@pytest.mark.parametrize(("text", "host", "port", "loopback"), [
+    ("", "127.0.0.1", 8765, True),
+    ("9000", "127.0.0.1", 9000, True),
+    ("localhost:0", "localhost", 0, True),
+    ("0.0.0.0:8765", "0.0.0.0", 8765, False),
+    ("[::1]:8765", "::1", 8765, True),
+    ("192.168.1.10:8765", "192.168.1.10", 8765, False),
+])
+def test_parse_address(text: str, host: str, port: int, loopback: bool) -> None:
+    a = parse_address(text)
+    assert a == LiveAddress(host, port) and a.loopback is loopback
+
+
+@pytest.mark.parametrize(("text", "says"), [
+    ("x", "expected a port number"), ("127.0.0.1:70000", "0..65535"), (":8765", "[HOST:]PORT"),
+    ("::1:8765", "in brackets"), ("[::1:8765", "[HOST:]PORT"),
+])
+def test_bad_address_is_one_line(text: str, says: str) -> None:
+    with pytest.raises(ConfigError, match=re.escape(says)):
+        parse_address(text)
+
+
+def test_bad_live_options_exit_1() -> None:
+    """A bad address or backlog: exit 2 and one line, before anything runs."""
+    for extra in (["--live", "nope"], ["--live", "8765", "--live-backlog", "0"]):
+        r = subprocess.run([*RIG, "run", "configs/emfs_full.yaml", "--no-log", *extra], cwd=ROOT,
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+        assert "Traceback" not in r.stderr
