@@ -108,7 +108,7 @@ def test_live_stream_matches_the_log(tmp_path: Path) -> None:
     run = json.loads(data)
     assert status == 0 and run["name"] == "emfs_full" and run["clock"] == "wall" and run["dbc"] == ["agt1500_emfs.dbc"]
     assert run["signals"]["EMFS_Fuel"][2:] == ["FuelFlow", "FuelFlowVoltage", "MeteringValvePosition"]
-    assert run["nodes"]["decu"]["ports"]["demand_pph"]["unit"] == "PPH"
+    assert run["nodes"]["decu"]["demand_pph"]["unit"] == "PPH"
     assert client.assets[2][0] == 0 and client.assets[2][2] == (ROOT / "dbc/agt1500_emfs.dbc").read_bytes()
     assert client.assets[3][0] != 0
 

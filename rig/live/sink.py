@@ -202,9 +202,9 @@ def _assets(info: RunInfo) -> dict[str, bytes]:
         "versions": dict(info.versions),
         "dbc": sorted(info.dbc_files),
         "signals": {m: list(names) for m, names in info.signals.items()},
-        "nodes": {n.name: {"model": n.model,
-                           "ports": {p: {"direction": i.direction, "unit": i.unit, "signal": i.signal}
-                                     for p, i in n.ports.items()}}
+        "models": {n.name: n.model for n in info.nodes},
+        "nodes": {n.name: {p: {"direction": i.direction, "unit": i.unit, "signal": i.signal}
+                           for p, i in n.ports.items()}
                   for n in info.nodes},
     }
     assets = {"run": json.dumps(run, sort_keys=True).encode()}
