@@ -122,7 +122,7 @@ def _once(source: Source, seconds: float) -> int:
     state.apply_all(source.updates.drain(1_000_000))
     state.dropped = source.updates.dropped
     console = Console(width=160 if not sys.stdout.isatty() else None, soft_wrap=False)
-    console.print(render_screen(state.screen()))
+    console.print(render_screen(state.screen(), width=console.width))
     if stop:
         print("rig monitor: interrupted", file=sys.stderr)
         return stop[0]

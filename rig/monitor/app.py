@@ -45,12 +45,14 @@ class MonitorApp(App[int]):
     #header { height: 1; background: $boost; }
     #messages { height: 1fr; border: round $primary; }
     #lower { height: 9; }
-    #nodes { width: 1fr; border: round $primary; }
-    #stats { width: 1fr; border: round $primary; }
+    #nodes { width: 1fr; height: 100%; border: round $primary; }
+    #stats { width: 1fr; height: 100%; border: round $primary; }
     #events { height: 12; border: round $primary; }
     #filter { dock: bottom; display: none; }
     #filter.shown { display: block; }
     """
+
+    ENABLE_COMMAND_PALETTE = False
 
     BINDINGS: ClassVar[list[Binding | tuple[str, str] | tuple[str, str, str]]] = [
         Binding("q", "quit_monitor", "Quit"),
@@ -71,6 +73,7 @@ class MonitorApp(App[int]):
         self.redraws = 0
         self.redraw_ns = 0
         self.drained = 0
+        self._table_lines = -1
 
     def compose(self) -> ComposeResult:
         yield Static(id="header")
@@ -104,13 +107,18 @@ class MonitorApp(App[int]):
     def redraw(self) -> None:
         start = time.perf_counter_ns()
         screen = self.state.screen(self.needle)
-        self.query_one("#header", Static).update(render_header(screen, frozen=self.frozen, needle=self.needle))
+        header = render_header(screen, frozen=self.frozen, needle=self.needle)
+        self.query_one("#header", Static).update(header, layout=False)  # the panes have fixed heights
         if not self.frozen:
-            self.query_one("#table", Static).update(render_messages(screen))
-            self.query_one("#nodes", Static).update(render_nodes(screen))
-            self.query_one("#stats", Static).update(render_stats(screen))
+            table = self.query_one("#table", Static)
+            text = render_messages(screen, max(60, table.size.width or self.size.width - 4))
+            lines = text.plain.count("\n")
+            table.update(text, layout=lines != self._table_lines)  # a new height needs a new layout
+            self._table_lines = lines
+            self.query_one("#nodes", Static).update(render_nodes(screen), layout=False)
+            self.query_one("#stats", Static).update(render_stats(screen), layout=False)
             events = self.query_one("#events", Static)
-            self.query_one("#events", Static).update(render_events(screen, max(1, events.size.height - 2)))
+            events.update(render_events(screen, max(1, events.size.height - 2)), layout=False)
         self.redraws += 1
         self.redraw_ns += time.perf_counter_ns() - start
 

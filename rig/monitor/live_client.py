@@ -176,11 +176,13 @@ def dbc_catalog(name: str, data: bytes) -> tuple[MessageInfo, ...]:
 
 
 def node_infos(doc: object) -> tuple[NodeInfo, ...]:
-    """``rig://run``'s ``nodes``: {node: {port: {"unit": ...}}} as units per node."""
+    """``rig://run``'s ``nodes`` as units per node: ``{node: {"ports": {port: {"unit": ...}}}}`` (the
+    rig's sink), or ``{node: {port: {"unit": ...}}}``."""
     if not isinstance(doc, dict):
         return ()
     out = []
-    for node, ports in list(doc.items())[:256]:
+    for node, entry in list(doc.items())[:256]:
+        ports = entry.get("ports", entry) if isinstance(entry, dict) else None
         if isinstance(ports, dict):
             units = {str(p): _str(v.get("unit")) for p, v in ports.items() if isinstance(v, dict)}
             out.append(NodeInfo(str(node), units))

@@ -6,7 +6,6 @@ so a name like ``[red]`` is shown as it is.
 from __future__ import annotations
 
 from rich.console import Group, RenderableType
-from rich.table import Table
 from rich.text import Text
 
 from rig.monitor.state import Cell, Level, Screen
@@ -40,38 +39,51 @@ def render_header(screen: Screen, *, frozen: bool = False, needle: str = "") -> 
     return text
 
 
-def render_messages(screen: Screen) -> Table:
-    """The messages table: rate vs the DBC's, count, statuses, values with units."""
-    table = Table(expand=True, box=None, padding=(0, 1), header_style="bold", show_edge=False)
-    table.add_column("Message", no_wrap=True, max_width=28)
-    table.add_column("ID", no_wrap=True, justify="right")
-    table.add_column("Hz", no_wrap=True, justify="right")
-    table.add_column("DBC Hz", no_wrap=True, justify="right")
-    table.add_column("Count", no_wrap=True, justify="right")
-    table.add_column("Bad", no_wrap=True, justify="right")
-    table.add_column("E2E", no_wrap=True)
-    table.add_column("Timeout", no_wrap=True)
-    table.add_column("Values", ratio=1, overflow="fold")
+#: the fixed columns of the messages table: title, width, right-aligned
+_COLUMNS = (("ID", 6, True), ("Hz", 7, True), ("DBC Hz", 7, True), ("Count", 8, True), ("Bad", 5, True),
+            ("E2E", 8, False), ("Timeout", 8, False))
+_NAME_MAX = 28
+
+
+def _fit(text: str, width: int, right: bool) -> str:
+    text = text if len(text) <= width else text[: width - 1] + "…"
+    return text.rjust(width) if right else text.ljust(width)
+
+
+def render_messages(screen: Screen, width: int = 160) -> Text:
+    """The messages table as lines of text ``width`` wide: rate vs the DBC's, count, statuses, values
+    with units (wrapped under the Values column). Laid out by hand, not as a ``rich.table.Table``:
+    at 10 redraws a second a Rich table of 30 messages cost Textual most of a CPU core."""
+    name_w = min(_NAME_MAX, max([len("Message"), *(len(r.name) for r in screen.messages)]))
+    values_x = name_w + 1 + sum(w + 1 for _t, w, _r in _COLUMNS)
+    values_w = max(20, width - values_x)
+    out = Text(no_wrap=True, overflow="crop")
+    out.append(_fit("Message", name_w, False) + " " + "".join(_fit(t, w, r) + " " for t, w, r in _COLUMNS)
+               + "Values", style="bold")
+    indent = " " * values_x
     for row in screen.messages:
-        values = Text()
-        for i, v in enumerate(row.values):
-            if i:
-                values.append("  ")
-            values.append(v.name, style="dim")
-            values.append("=")
-            values.append(v.text)
-        table.add_row(
-            Text(row.name, style="bold"),
-            Text("" if row.frame_id is None else f"0x{row.frame_id:X}"),
-            cell_text(row.rate),
-            Text("" if row.cycle_ms is None else f"{1000 / row.cycle_ms:.1f}"),
-            Text(str(row.count)),
-            Text(str(row.bad), style="yellow" if row.bad else ""),
-            cell_text(row.e2e),
-            cell_text(row.timeout),
-            values,
-        )
-    return table
+        out.append("\n")
+        out.append(_fit(row.name, name_w, False), style="bold")
+        out.append(" ")
+        cells = (Cell("" if row.frame_id is None else f"0x{row.frame_id:X}"), row.rate,
+                 Cell("" if row.cycle_ms is None else f"{1000 / row.cycle_ms:.1f}"), Cell(str(row.count)),
+                 Cell(str(row.bad), Level.DEGRADED if row.bad else Level.NONE), row.e2e, row.timeout)
+        for cell, (_t, w, right) in zip(cells, _COLUMNS, strict=True):
+            out.append(_fit(cell.text, w, right), style=LEVEL_STYLE[cell.level])
+            out.append(" ")
+        used = 0
+        for v in row.values:
+            piece = len(v.name) + 1 + len(v.text)
+            if used and used + 2 + piece > values_w:
+                out.append("\n" + indent)
+                used = 0
+            elif used:
+                out.append("  ")
+                used += 2
+            out.append(v.name, style="dim")
+            out.append("=" + v.text)
+            used += piece
+    return out
 
 
 def render_nodes(screen: Screen) -> RenderableType:
@@ -95,14 +107,15 @@ def render_stats(screen: Screen) -> RenderableType:
     parts: list[RenderableType] = []
     s = screen.stats
     if s is not None:
-        late = Text(f"cycles {s.cycles}  lateness p99 {s.lateness_p99_us:.1f} us (worst {s.worst_p99_us:.1f})  ")
-        late.append(f"overruns {s.overruns}", style="yellow" if s.overruns else "")
-        late.append("  ")
-        late.append(f"E2E errors {s.e2e_errors}", style="bold red" if s.e2e_errors else "")
-        late.append("  ")
-        late.append(f"timeouts {s.timeouts}", style="bold red" if s.timeouts else "")
-        late.append(f"  frames in {s.frames_in} out {s.frames_out}" + ("  (final)" if s.final else ""))
-        parts.append(late)
+        parts.append(Text(f"cycles {s.cycles}" + ("  (final)" if s.final else "")
+                          + f"  lateness p99 {s.lateness_p99_us:.1f} us (worst {s.worst_p99_us:.1f})"))
+        errors = Text(f"overruns {s.overruns}", style="yellow" if s.overruns else "")
+        errors.append("  ")
+        errors.append(f"E2E errors {s.e2e_errors}", style="bold red" if s.e2e_errors else "")
+        errors.append("  ")
+        errors.append(f"timeouts {s.timeouts}", style="bold red" if s.timeouts else "")
+        errors.append(f"  frames in {s.frames_in} out {s.frames_out}")
+        parts.append(errors)
     if screen.traffic:
         parts.append(Text(screen.traffic))
     if not parts:
@@ -123,9 +136,9 @@ def render_events(screen: Screen, lines: int) -> RenderableType:
     return Group(*out)
 
 
-def render_screen(screen: Screen, *, events: int = 20) -> RenderableType:
+def render_screen(screen: Screen, *, events: int = 20, width: int = 160) -> RenderableType:
     """Everything, one pane after the other (``--once``)."""
-    return Group(render_header(screen), Text(""), render_messages(screen), Text(""),
+    return Group(render_header(screen), Text(""), render_messages(screen, width), Text(""),
                  Text("Nodes", style="bold"), render_nodes(screen), Text(""),
                  Text("Loop", style="bold"), render_stats(screen), Text(""),
                  Text("Events", style="bold"), render_events(screen, events))

@@ -79,6 +79,8 @@ NODES_MAX = 256
 VALUES_MAX = 64
 #: characters of a name or a text kept
 TEXT_MAX = 240
+#: units that say "no unit" (not shown)
+_NO_UNIT = frozenset({"", "-"})
 #: a rate is green within these factors of the DBC's
 RATE_OK_LOW, RATE_OK_HIGH = 0.8, 1.25
 
@@ -295,12 +297,12 @@ class MonitorState:
         elif isinstance(update, CatalogUpdate):
             for info in update.messages:
                 self._catalog[info.name] = info
-                self._units[info.name] = {s.name: s.unit for s in info.signals if s.unit}
+                self._units[info.name] = {s.name: s.unit for s in info.signals if s.unit not in _NO_UNIT}
                 m = self._messages.get(info.name)
                 if m is not None:
                     m.info = info
             for node_info in update.nodes:
-                self._node_units[node_info.node] = {k: v for k, v in node_info.units.items() if v}
+                self._node_units[node_info.node] = {k: v for k, v in node_info.units.items() if v not in _NO_UNIT}
         elif isinstance(update, RunUpdate):
             self.run = update
         elif isinstance(update, BusCounters):
