@@ -27,8 +27,8 @@ MS = 1_000_000
 
 RUN_INFO = {"name": "emfs_fuel", "config": "configs/emfs_fuel.yaml", "clock": "virtual", "period_ns": 1_000_000,
             "roles": ["plant", "ecu"], "dbc": ["agt1500_emfs.dbc"],
-            "nodes": {"fms": {"model": "emfs.fuel_metering", "ports": {
-                "flow_pph": {"direction": "output", "unit": "PPH", "signal": "EMFS_Fuel.FuelFlow"}}}}}
+            "models": {"fms": "emfs.fuel_metering"},
+            "nodes": {"fms": {"flow_pph": {"direction": "output", "unit": "PPH", "signal": "EMFS_Fuel.FuelFlow"}}}}
 
 
 @dataclass

@@ -176,8 +176,8 @@ def dbc_catalog(name: str, data: bytes) -> tuple[MessageInfo, ...]:
 
 
 def node_infos(doc: object) -> tuple[NodeInfo, ...]:
-    """``rig://run``'s ``nodes`` as units per node: ``{node: {"ports": {port: {"unit": ...}}}}`` (the
-    rig's sink), or ``{node: {port: {"unit": ...}}}``."""
+    """``rig://run``'s ``nodes`` as units per node: ``{node: {port: {"unit": ...}}}`` (the rig's sink),
+    also ``{node: {"ports": {port: {"unit": ...}}}}``."""
     if not isinstance(doc, dict):
         return ()
     out = []
