@@ -1,0 +1,84 @@
+"""``rig monitor --bus socketcan:vcan0 --dbc ... --once S`` on real SocketCAN: the values of an
+E2E-protected message appear with their units, unknown ids and a wrong-length frame are counted,
+the sender going silent makes it TIMEOUT.
+
+Run with ``tests/socketcan/run-in-vm -q -k monitor`` (a VM with a real kernel where this one has no
+vcan; see tests/socketcan/README.md); it skips where there is no vcan0. The monitor is another
+process; the test sends with python-can's socketcan interface. No timing assertions: under TCG
+emulation a Python process needs seconds to start, so the test sends for SEND_S seconds (the monitor
+is up well within them) and the monitor's snapshot comes ONCE_S after it opened the bus.
+"""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import can
+import pytest
+
+from rig.codec.database import compile_database
+from rig.dbc import load_dbc
+from rig.e2e import E2ETransmitter, e2e_spec
+
+ROOT = Path(__file__).resolve().parents[2]
+DBC = ROOT / "dbc" / "agt1500_emfs.dbc"
+CHANNEL = "vcan0"
+SEND_S = 30.0
+ONCE_S = 45.0
+
+pytestmark = pytest.mark.socketcan
+
+
+def vcan0_missing() -> str | None:
+    try:
+        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
+    except (OSError, AttributeError) as exc:
+        return f"this kernel has no SocketCAN ({exc}); run tests/socketcan/run-in-vm"
+    if CHANNEL not in {name for _, name in socket.if_nameindex()}:
+        return f"no {CHANNEL} here; run tests/socketcan/run-in-vm"
+    return None
+
+
+@pytest.fixture(autouse=True)
+def _vcan0() -> None:
+    reason = vcan0_missing()
+    if reason is not None:
+        pytest.skip(reason)
+
+
+def test_monitor_once_on_vcan0() -> None:
+    fuel = compile_database(load_dbc(DBC)).get_message_by_name("EMFS_Fuel")
+    spec = e2e_spec(fuel)
+    assert spec is not None
+    tx = E2ETransmitter(fuel, spec)
+    monitor = subprocess.Popen([sys.executable, "-m", "rig", "monitor", "--bus", f"socketcan:{CHANNEL}",
+                                "--dbc", str(DBC), "--once", str(ONCE_S)], cwd=ROOT, stdout=subprocess.PIPE,
+                               stderr=subprocess.PIPE, text=True)
+    try:
+        with can.Bus(interface="socketcan", channel=CHANNEL) as bus:
+            start = time.monotonic()
+            k = 0
+            while time.monotonic() - start < SEND_S:
+                data = tx.encode({"FuelFlow": 812.5, "FuelFlowVoltage": 4.06, "MeteringValvePosition": 40.0})
+                bus.send(can.Message(arbitration_id=fuel.frame_id, data=data, is_extended_id=False))
+                if k % 100 == 0:
+                    bus.send(can.Message(arbitration_id=0x7AB, data=b"\x01\x02", is_extended_id=False))
+                    bus.send(can.Message(arbitration_id=fuel.frame_id, data=b"\x00", is_extended_id=False))
+                k += 1
+                time.sleep(0.01)
+        out, err = monitor.communicate(timeout=ONCE_S + 180)
+    finally:
+        if monitor.poll() is None:
+            monitor.kill()
+            monitor.communicate()
+    assert monitor.returncode == 0, err
+    assert "Traceback" not in err
+    line = next(r for r in out.splitlines() if r.lstrip().startswith("EMFS_Fuel"))
+    assert "0x202" in line and "TIMEOUT" in line and "VALID" in line, out
+    assert "FuelFlow=812.5 PPH" in out and "FuelFlowVoltage=4.06 V" in out, out
+    assert "(0x7AB)" in out and "bad frames 0" not in out, out
+    assert 'message "EMFS_Fuel" not received for' in out, out
