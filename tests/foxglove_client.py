@@ -119,6 +119,15 @@ class Client:
     def fetch_asset(self, uri: str, request_id: int) -> None:
         self.ws.send(json.dumps({"op": "fetchAsset", "uri": uri, "requestId": request_id}))
 
+    def read_for(self, seconds: float) -> None:
+        """Receive for ``seconds`` (what comes in that time)."""
+        end = time.monotonic() + seconds
+        while (left := end - time.monotonic()) > 0:
+            try:
+                self.handle(self.ws.recv(timeout=left))
+            except TimeoutError:
+                return
+
     def read_until_closed(self, timeout_s: float = 60.0) -> None:
         """Receive until the server closes the connection (the run ended) or ``timeout_s`` of silence."""
         try:

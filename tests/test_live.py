@@ -75,6 +75,8 @@ def test_live_stream_matches_the_log(tmp_path: Path) -> None:
     client.fetch_asset("rig://run", 1)
     client.fetch_asset("rig://dbc/agt1500_emfs.dbc", 2)
     client.fetch_asset("rig://nothing", 3)
+    client.read_for(1.5)  # the E2E states have become VALID by then
+    client.fetch_asset("rig://state", 4)
     client.read_until_closed()
     code, out, err = rig.finish()
     assert code == 0, out + err
@@ -111,6 +113,11 @@ def test_live_stream_matches_the_log(tmp_path: Path) -> None:
     assert run["nodes"]["decu"]["demand_pph"]["unit"] == "PPH"
     assert client.assets[2][0] == 0 and client.assets[2][2] == (ROOT / "dbc/agt1500_emfs.dbc").read_bytes()
     assert client.assets[3][0] != 0
+    # rig://state: the latest E2E state per received message, as its events said (before this client came)
+    status, error, data = client.assets[4]
+    state = {(e["role"], e["message"]): e for e in json.loads(data)["events"] if e["kind"] == "e2e_state"}
+    assert status == 0 and state[("ecu", "EMFS_Fuel")]["state"] == "VALID"
+    assert state[("plant", "DECU_FuelCmd")]["state"] == "VALID"
 
     assert "no authentication" in out
     m = re.search(r"live stream ws://\S+: 1 client\(s\), (\d+) messages sent, (\d+) offered", out)

@@ -16,7 +16,7 @@ from pathlib import Path
 import foxglove
 import pytest
 
-from rig.monitor.live_client import LiveSource, parse_address
+from rig.monitor.live_client import LiveSource
 from rig.monitor.source import SourceError
 from rig.monitor.state import Level, MonitorState, Screen
 
@@ -41,11 +41,14 @@ class FakeRig:
     server: foxglove.WebSocketServer | None = None
     channels: dict[str, foxglove.Channel] = field(default_factory=dict)
     asked: list[str] = field(default_factory=list)
+    state: bytes | None = None  # rig://state, when served
 
     def assets(self, uri: str) -> bytes | None:
         self.asked.append(uri)
         if uri == "rig://run":
             return self.run_info
+        if uri == "rig://state":
+            return self.state
         if uri == "rig://dbc/agt1500_emfs.dbc":
             return self.dbc
         return None
@@ -150,7 +153,7 @@ def test_stream_decoded_into_the_state(fake: FakeRig) -> None:
     assert "run emfs_fuel (virtual clock, 1000 us" in screen.run
     assert "unknown ids 1" in screen.traffic
     assert [e.kind for e in screen.events][-2:] == ["e2e_state", "timeout"]
-    assert fake.asked[:2] == ["rig://run", "rig://dbc/agt1500_emfs.dbc"]
+    assert fake.asked[:3] == ["rig://run", "rig://state", "rig://dbc/agt1500_emfs.dbc"]
 
 
 def test_late_channel_final_stats_then_server_gone(fake: FakeRig) -> None:
@@ -220,13 +223,36 @@ def test_nothing_listening_is_one_line_error() -> None:
         LiveSource("127.0.0.1", 1, connect_timeout_s=2).open()
 
 
-def test_parse_address() -> None:
-    assert parse_address("8765") == ("127.0.0.1", 8765)
-    assert parse_address("0.0.0.0:9000") == ("0.0.0.0", 9000)
-    assert parse_address("[::1]:9000") == ("::1", 9000)
-    for bad in ("", "host:", "99999", "a b:1", "1:2:3"):
-        with pytest.raises(ValueError, match="Expected \\[HOST:\\]PORT"):
-            parse_address(bad)
+def test_late_client_takes_the_statuses_from_rig_state(fake: FakeRig) -> None:
+    """A monitor that connects after the E2E state became VALID and a timeout began (events it never
+    saw) shows both, from rig://state."""
+    fake.state = json.dumps({"events": [
+        {"log_ns": T0, "kind": "e2e_state", "text": 'ecu: message "EMFS_Fuel" E2E INIT -> VALID', "role": "ecu",
+         "message": "EMFS_Fuel", "state": "VALID"},
+        {"log_ns": T0 + MS, "kind": "timeout", "text": 'ecu: message "EMFS_Supply" not received for 300 ms',
+         "role": "ecu", "message": "EMFS_Supply"}]}).encode()
+    port = fake.start(TOPICS)
+    state = MonitorState("live")
+    with LiveSource("127.0.0.1", port) as source:
+        source.open()
+        source.start()
+        wait_subscribed(fake, source, len(TOPICS))
+        for k in range(20):
+            fake.frame("EMFS_Fuel", 514, T0 + k * 10 * MS)
+        screen = wait_state(source, state, lambda s: any(r.name == "EMFS_Fuel" and r.e2e.text == "VALID"
+                                                         for r in s.messages))
+        screen = wait_state(source, state, lambda s: any(r.name == "EMFS_Supply" and r.timeout.text == "TIMEOUT"
+                                                         for r in s.messages))
+    assert "rig://state" in fake.asked
+    assert [e.kind for e in screen.events][:2] == ["e2e_state", "timeout"]
+
+
+def test_bad_address_exit_2() -> None:
+    """A --live that is no [HOST:]PORT (or port 0): argparse's usage error, exit 2, no traceback."""
+    for bad in ("host:", "99999", "1:2:3", "x", "127.0.0.1:0"):
+        r = rig("monitor", "--live", bad)
+        assert r.returncode == 2, (bad, r.stderr)
+        assert "Traceback" not in r.stderr and "--live" in r.stderr
 
 
 def rig(*args: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
@@ -239,11 +265,6 @@ def test_cli_nothing_listening_exits_1() -> None:
     assert done.returncode == 1
     assert done.stderr.startswith("rig monitor: cannot connect to ws://127.0.0.1:1: ")
     assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr
-
-
-def test_cli_bad_address_is_usage_error() -> None:
-    done = rig("monitor", "--live", "host:", "--once", "1")
-    assert done.returncode == 2 and "Expected [HOST:]PORT" in done.stderr and "Traceback" not in done.stderr
 
 
 def test_cli_once_prints_a_snapshot(fake: FakeRig) -> None:

@@ -17,8 +17,9 @@ import sys
 import time
 from types import FrameType
 
+from rig.errors import ConfigError
+from rig.live.address import DEFAULT_HOST, DEFAULT_PORT, parse_address
 from rig.monitor.bus_source import TIMEOUT_CYCLES
-from rig.monitor.live_client import DEFAULT_HOST, DEFAULT_PORT, parse_address
 from rig.monitor.source import Source, SourceError
 from rig.monitor.state import MonitorState
 
@@ -29,10 +30,14 @@ ONCE_MAX_S = 3600.0
 
 
 def _address(text: str) -> tuple[str, int]:
+    """``[HOST:]PORT`` of a live stream (rig.live.address's rules; a client needs a port of 1..65535)."""
     try:
-        return parse_address(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
+        address = parse_address(text)
+    except ConfigError as exc:
+        raise argparse.ArgumentTypeError(str(exc).removeprefix("--live: ")) from None
+    if address.port == 0:
+        raise argparse.ArgumentTypeError(f"expected a port in 1..65535, but got 0 in {text!r}.")
+    return address.host, address.port
 
 
 def _seconds(text: str) -> float:

@@ -14,7 +14,9 @@ losses: :class:`LiveReport` counts those notices, and per client the messages th
 (logged on a channel while the client was subscribed to it).
 
 Assets (the Foxglove protocol's ``fetchAsset``) give a client what a recorded log holds as
-attachments: ``rig://run`` (the run as JSON), ``rig://dbc/<file>``, ``rig://config/<file>``.
+attachments: ``rig://run`` (the run as JSON), ``rig://dbc/<file>``, ``rig://config/<file>``, and
+``rig://state`` (the latest E2E-state and timeout event of each message: what a client that
+connects late missed).
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import logging
 import re
 import threading
 from collections import deque
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -86,6 +88,20 @@ class LiveReport:
         return text
 
 
+class LiveChannel:
+    """A channel of the stream as the sink's hot path reads it: the SDK channel, its subscribers
+    (kept by the server's callbacks, so the loop tests an int, not the SDK) and the messages logged."""
+
+    __slots__ = ("channel", "id", "logged", "subscribers", "topic")
+
+    def __init__(self, channel: foxglove.Channel) -> None:
+        self.channel = channel
+        self.id = channel.id()
+        self.topic = channel.topic()
+        self.subscribers = 0
+        self.logged = 0
+
+
 class _Notices(logging.Handler):
     """The SDK's log lines (it logs through Python's ``logging``, logger ``foxglove.*``), counted and
     kept instead of printed over the run's output."""
@@ -129,19 +145,20 @@ class LiveServer:
     """The Foxglove WebSocket server of one run (context manager; :meth:`close` is safe twice).
 
     :meth:`channel` creates channels (before :meth:`start`: all the run will have); :meth:`start`
-    listens at ``address``; :meth:`count` is what a sink calls per message it logged on a channel.
+    listens at ``address``. A sink logs on a :class:`LiveChannel` while it has subscribers and counts
+    what it logged there (``logged``: what each client was offered follows from it).
     """
 
     def __init__(self, address: LiveAddress, *, name: str, backlog: int = DEFAULT_BACKLOG,
-                 assets: Mapping[str, bytes] | None = None) -> None:
+                 assets: Mapping[str, bytes | Callable[[], bytes]] | None = None) -> None:
         self.address = address
         self.name = name
         self.backlog = backlog
-        self.assets: dict[str, bytes] = dict(assets or {})
+        #: ``rig://<name>`` -> its bytes, or what makes them when a client asks (the SDK's thread)
+        self.assets: dict[str, bytes | Callable[[], bytes]] = dict(assets or {})
         self.context = foxglove.Context()
-        self.channels: dict[str, foxglove.Channel] = {}
-        #: messages logged per channel id (the sink adds to it from the loop thread)
-        self.counts: dict[int, int] = {}
+        self.channels: dict[str, LiveChannel] = {}
+        self._by_id: dict[int, LiveChannel] = {}
         self.encode_errors = 0
         self._server: WebSocketServer | None = None
         self._port = 0
@@ -153,18 +170,17 @@ class LiveServer:
         self.stop_timed_out = False  # a client had not closed STOP_WAIT_S after the stop
 
     # ------------------------------------------------------------------ channels
-    def channel(self, topic: str, schema_name: str, schema: Mapping[str, Any]) -> foxglove.Channel:
+    def channel(self, topic: str, schema_name: str, schema: Mapping[str, Any]) -> LiveChannel:
         """The channel of ``topic`` (created with its JSON schema on first call)."""
         ch = self.channels.get(topic)
         if ch is None:
-            ch = foxglove.Channel(
+            ch = LiveChannel(foxglove.Channel(
                 topic,
                 schema=foxglove.Schema(name=schema_name, encoding=SCHEMA_ENCODING, data=schema_bytes(schema)),
                 message_encoding=MESSAGE_ENCODING,
                 context=self.context,
-            )
-            self.channels[topic] = ch
-            self.counts[ch.id()] = 0
+            ))
+            self.channels[topic] = self._by_id[ch.id] = ch
         return ch
 
     # ------------------------------------------------------------------ server
@@ -201,15 +217,23 @@ class LiveServer:
     def _asset(self, uri: str) -> bytes | None:
         if not uri.startswith(ASSET_PREFIX):
             return None
-        return self.assets.get(uri[len(ASSET_PREFIX):])
+        asset = self.assets.get(uri[len(ASSET_PREFIX):])
+        return asset() if callable(asset) else asset
 
     # ------------------------------------------------------------------ clients (SDK threads)
+    def _logged(self, channel_id: int) -> int:
+        ch = self._by_id.get(channel_id)
+        return ch.logged if ch is not None else 0
+
     def _subscribed(self, client_id: int, channel_id: int) -> None:
         with self._lock:
             c = self._clients.setdefault(client_id, ClientReport(client_id))
             c.subscribed += 1
             c.subscriptions += 1
-            self._since[(client_id, channel_id)] = self.counts.get(channel_id, 0)
+            self._since[(client_id, channel_id)] = self._logged(channel_id)
+            ch = self._by_id.get(channel_id)
+            if ch is not None:
+                ch.subscribers += 1
 
     def _unsubscribed(self, client_id: int, channel_id: int) -> None:
         with self._lock:
@@ -218,19 +242,22 @@ class LiveServer:
             if c is None or start is None:
                 return
             c.subscribed -= 1
-            c.offered += self.counts.get(channel_id, 0) - start
+            c.offered += self._logged(channel_id) - start
+            ch = self._by_id.get(channel_id)
+            if ch is not None:
+                ch.subscribers = max(0, ch.subscribers - 1)
 
     def report(self) -> LiveReport:
         """What the stream did so far (open subscriptions counted up to now)."""
         with self._lock:
             clients = []
             for cid, c in sorted(self._clients.items()):
-                open_ = sum(self.counts.get(ch, 0) - start for (cl, ch), start in self._since.items() if cl == cid)
+                open_ = sum(self._logged(ch) - start for (cl, ch), start in self._since.items() if cl == cid)
                 clients.append(ClientReport(cid, c.subscribed, c.subscriptions, c.offered + open_))
         n = self._notices
         with n.lock_:
             registered, full, notices = n.registered, n.outbox_full, list(n.kept)
-        return LiveReport(self.url, sum(self.counts.values()), registered, full, self.encode_errors, clients, notices)
+        return LiveReport(self.url, sum(c.logged for c in self.channels.values()), registered, full, self.encode_errors, clients, notices)
 
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:
@@ -248,7 +275,7 @@ class LiveServer:
             stopping.join(STOP_WAIT_S)
             self.stop_timed_out = stopping.is_alive()
         for ch in self.channels.values():
-            ch.close()
+            ch.channel.close()
         logging.getLogger("foxglove").removeHandler(self._notices)
 
     def __enter__(self) -> LiveServer:

@@ -2,7 +2,7 @@
 
 The same topics, schemas and JSON bytes as the MCAP log (:mod:`rig.log.schemas`,
 :mod:`rig.log.payloads`), so a Foxglove layout made for a recorded run works live. Per record the
-loop thread asks the channel whether any client subscribed it (``has_sinks``, ~0.2 us); only then it
+loop thread tests the channel's subscriber count (kept by the server's callbacks); only then it
 encodes the record and hands the bytes to the SDK (``Channel.log``: queued per client, never waits),
 so an unwatched stream costs the loop almost nothing and a watched one about a microsecond or two
 per message (``bench/bench_live.py``). Nothing is buffered here: a client that falls behind loses
@@ -20,10 +20,9 @@ from collections.abc import Mapping
 from typing import Any
 
 import can
-import foxglove
 
 from rig.live.address import LiveAddress
-from rig.live.server import DEFAULT_BACKLOG, LiveReport, LiveServer
+from rig.live.server import DEFAULT_BACKLOG, LiveChannel, LiveReport, LiveServer
 from rig.log.payloads import FrameEncoder, ObjectEncoder, dumps
 from rig.log.schemas import (
     EVENT_SCHEMA,
@@ -48,17 +47,10 @@ from rig.log.schemas import (
 from rig.sinks import RunInfo, Sink
 
 _NOT_JSON = (TypeError, ValueError, AttributeError, OverflowError)
-
-
-class _Out:
-    """A channel as the hot paths use it: the SDK channel, its id and its object encoder."""
-
-    __slots__ = ("channel", "encode", "id")
-
-    def __init__(self, channel: foxglove.Channel, encode: ObjectEncoder | None = None) -> None:
-        self.channel = channel
-        self.id = channel.id()
-        self.encode = encode
+#: event kinds whose latest per message rig://state serves: kind -> the status it tells
+_STATUS_KINDS = {"e2e_state": "e2e", "timeout": "timeout", "timeout_end": "timeout"}
+#: messages (role, message, status) rig://state keeps
+STATUS_KEPT = 4096
 
 
 class LiveSink(Sink):
@@ -74,10 +66,10 @@ class LiveSink(Sink):
         self.backlog = backlog
         self.server: LiveServer | None = None
         self._frames = FrameEncoder()
-        self._signals: dict[str, _Out] = {}
-        self._nodes: dict[str, _Out] = {}
-        self._tests: dict[str, _Out] = {}
-        self._counts: dict[int, int] = {}
+        self._signals: dict[str, tuple[LiveChannel, ObjectEncoder]] = {}
+        self._nodes: dict[str, tuple[LiveChannel, ObjectEncoder]] = {}
+        self._tests: dict[str, LiveChannel] = {}
+        self._status: dict[tuple[str, str, str], tuple[int, dict[str, Any]]] = {}
 
     @property
     def url(self) -> str:
@@ -86,77 +78,73 @@ class LiveSink(Sink):
 
     def start(self, info: RunInfo) -> None:
         server = self.server = LiveServer(self.address, name=f"rig {info.name}", backlog=self.backlog,
-                                          assets=_assets(info))
-        self._counts = server.counts
-        self._rx = _Out(server.channel(TOPIC_RX, SCHEMA_FRAME, FRAME_SCHEMA))
-        self._tx = _Out(server.channel(TOPIC_TX, SCHEMA_FRAME, FRAME_SCHEMA))
-        self._events = _Out(server.channel(TOPIC_EVENTS, SCHEMA_EVENT, EVENT_SCHEMA))
-        self._stats = _Out(server.channel(TOPIC_STATS, SCHEMA_STATS, stats_schema(info.stats_sample)))
+                                          assets={**_assets(info), "state": self._state_asset})
+        self._rx = server.channel(TOPIC_RX, SCHEMA_FRAME, FRAME_SCHEMA)
+        self._tx = server.channel(TOPIC_TX, SCHEMA_FRAME, FRAME_SCHEMA)
+        self._events = server.channel(TOPIC_EVENTS, SCHEMA_EVENT, EVENT_SCHEMA)
+        self._stats = server.channel(TOPIC_STATS, SCHEMA_STATS, stats_schema(info.stats_sample))
         for message, names in info.signals.items():
             self._signal_out(message, dict.fromkeys(names, 0.0))
         for node in info.nodes:
             if node.sample:
                 self._node_out(node.name, node.sample)
         for kind, (topic, title) in TEST_TOPICS.items():
-            self._tests[kind] = _Out(server.channel(topic, title, test_record_schema(kind)))
+            self._tests[kind] = server.channel(topic, title, test_record_schema(kind))
         server.start()  # every channel exists before the first client can connect
 
-    def _signal_out(self, message: str, values: Mapping[str, Any]) -> _Out:
+    def _signal_out(self, message: str, values: Mapping[str, Any]) -> tuple[LiveChannel, ObjectEncoder]:
         assert self.server is not None
-        out = self._signals[message] = _Out(self.server.channel(
-            TOPIC_SIGNALS_PREFIX + message, SCHEMA_SIGNALS_PREFIX + message, signals_schema(message, values)),
-            ObjectEncoder())
+        ch = self.server.channel(TOPIC_SIGNALS_PREFIX + message, SCHEMA_SIGNALS_PREFIX + message,
+                                 signals_schema(message, values))
+        out = self._signals[message] = (ch, ObjectEncoder())
         return out
 
-    def _node_out(self, node: str, values: Mapping[str, Any]) -> _Out:
+    def _node_out(self, node: str, values: Mapping[str, Any]) -> tuple[LiveChannel, ObjectEncoder]:
         assert self.server is not None
-        out = self._nodes[node] = _Out(self.server.channel(
-            TOPIC_NODES_PREFIX + node, SCHEMA_NODE_PREFIX + node, node_schema(node, values)), ObjectEncoder())
+        ch = self.server.channel(TOPIC_NODES_PREFIX + node, SCHEMA_NODE_PREFIX + node, node_schema(node, values))
+        out = self._nodes[node] = (ch, ObjectEncoder())
         return out
 
     # ------------------------------------------------------------------ the loop's hot paths
     def frame(self, log_ns: int, direction: str, frame: can.Message, channel: str, message: str) -> None:
-        out = self._tx if direction == "tx" else self._rx
-        if out.channel.has_sinks():
+        ch = self._tx if direction == "tx" else self._rx
+        if ch.subscribers:
             try:
                 payload = self._frames(frame, channel, message)
             except _NOT_JSON:
                 self._not_json()
                 return
-            out.channel.log(payload, log_time=log_ns)
-            self._counts[out.id] += 1
+            ch.channel.log(payload, log_time=log_ns)
+            ch.logged += 1
 
     def signals(self, log_ns: int, message: str, values: Mapping[str, float | int | str]) -> None:
-        out = self._signals.get(message)
-        if out is None:
-            out = self._signal_out(message, values)
-        self._object(out, log_ns, values)
+        ch, encode = self._signals.get(message) or self._signal_out(message, values)
+        if ch.subscribers:
+            self._object(ch, encode, log_ns, values)
 
     def node(self, log_ns: int, node: str, values: Mapping[str, float | int | str | bool]) -> None:
-        out = self._nodes.get(node)
-        if out is None:
-            out = self._node_out(node, values)
-        self._object(out, log_ns, values)
+        ch, encode = self._nodes.get(node) or self._node_out(node, values)
+        if ch.subscribers:
+            self._object(ch, encode, log_ns, values)
 
-    def _object(self, out: _Out, log_ns: int, values: Mapping[str, Any]) -> None:
-        if out.channel.has_sinks():
-            try:
-                payload = out.encode(values)  # type: ignore[misc]  # object channels have an encoder
-            except _NOT_JSON:
-                self._not_json()
-                return
-            out.channel.log(payload, log_time=log_ns)
-            self._counts[out.id] += 1
+    def _object(self, ch: LiveChannel, encode: ObjectEncoder, log_ns: int, values: Mapping[str, Any]) -> None:
+        try:
+            payload = encode(values)
+        except _NOT_JSON:
+            self._not_json()
+            return
+        ch.channel.log(payload, log_time=log_ns)
+        ch.logged += 1
 
-    def _dumps(self, out: _Out, log_ns: int, record: Mapping[str, Any]) -> None:
-        if out.channel.has_sinks():
+    def _dumps(self, ch: LiveChannel, log_ns: int, record: Mapping[str, Any]) -> None:
+        if ch.subscribers:
             try:
                 payload = dumps(record)
             except _NOT_JSON:
                 self._not_json()
                 return
-            out.channel.log(payload, log_time=log_ns)
-            self._counts[out.id] += 1
+            ch.channel.log(payload, log_time=log_ns)
+            ch.logged += 1
 
     def _not_json(self) -> None:
         if self.server is not None:
@@ -167,12 +155,27 @@ class LiveSink(Sink):
         self._dumps(self._stats, log_ns, stats)
 
     def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
-        self._dumps(self._events, log_ns, {"kind": kind, "text": text, **fields})
+        record = {"kind": kind, "text": text, **fields}
+        group = _STATUS_KINDS.get(kind)
+        if group is not None:  # the latest status event per message: rig://state, for late clients
+            key = (group, str(fields.get("role", "")), str(fields.get("message", "")))
+            if key in self._status or len(self._status) < STATUS_KEPT:
+                self._status[key] = (log_ns, record)
+        self._dumps(self._events, log_ns, record)
+
+    def _state_asset(self) -> bytes:
+        """``rig://state``: the latest E2E state and timeout event of each received message, oldest
+        first (``log_ns`` added), so a client that connects late knows what the events said before."""
+        latest = sorted(dict(self._status).values(), key=lambda e: e[0])
+        try:
+            return dumps({"events": [{"log_ns": t, **record} for t, record in latest]})
+        except TypeError:
+            return b'{"events":[]}'
 
     def test_record(self, log_ns: int, kind: str, record: Mapping[str, Any]) -> None:
-        out = self._tests.get(kind)
-        if out is not None:
-            self._dumps(out, log_ns, record)
+        ch = self._tests.get(kind)
+        if ch is not None:
+            self._dumps(ch, log_ns, record)
 
     def attachment(self, name: str, data: bytes, media_type: str) -> None:
         if self.server is not None:

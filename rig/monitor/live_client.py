@@ -41,6 +41,7 @@ from websockets.typing import Subprotocol
 
 from rig.dbc import cycle_time_ms, e2e_layout, load_dbc
 from rig.errors import RigError
+from rig.live.address import DEFAULT_HOST, DEFAULT_PORT
 from rig.log.schemas import (
     TEST_TOPICS,
     TOPIC_EVENTS,
@@ -71,10 +72,8 @@ from rig.monitor.source import (
 )
 from rig.monitor.state import RATE_TIMES_MAX
 
-__all__ = ["DEFAULT_HOST", "DEFAULT_PORT", "FLUSH_NS", "SUBPROTOCOLS", "LiveSource", "parse_address"]
+__all__ = ["FLUSH_NS", "SUBPROTOCOLS", "LiveSource"]
 
-DEFAULT_HOST = "127.0.0.1"
-DEFAULT_PORT = 8765
 #: offered in this order; the SDK's server picks ``foxglove.sdk.v1``
 SUBPROTOCOLS = ("foxglove.websocket.v1", "foxglove.sdk.v1")
 #: how often the thread hands the screen its coalesced updates [ns]
@@ -85,22 +84,13 @@ CONNECT_TIMEOUT_S = 5.0
 MAX_MESSAGE_BYTES = 32 * 1024 * 1024
 #: channels subscribed at most
 CHANNELS_MAX = 4096
+#: status events taken from rig://state
+STATE_EVENTS_MAX = 4096
 OP_MESSAGE_DATA = 0x01
 OP_FETCH_ASSET_RESPONSE = 0x04
 _DATA_HEADER = struct.Struct("<BIQ")
 _ASSET_HEADER = struct.Struct("<BIBI")
-_ADDRESS = re.compile(r"(?:(?P<host>\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9_.-]+):)?(?P<port>\d{1,5})\Z")
 _TEST_KINDS = {topic: kind for kind, (topic, _schema) in TEST_TOPICS.items()}
-
-
-def parse_address(text: str) -> tuple[str, int]:
-    """``[HOST:]PORT`` (``[::1]:8765`` for IPv6) as (host, port); ValueError (one line) if not."""
-    match = _ADDRESS.match(text.strip())
-    port = int(match["port"]) if match else 0
-    if match is None or not 1 <= port <= 65535:
-        raise ValueError(f'Expected [HOST:]PORT with PORT in 1..65535, e.g. "127.0.0.1:8765", but got "{text}".')
-    host = match["host"] or DEFAULT_HOST
-    return host.strip("[]"), port
 
 
 def _describe(exc: BaseException) -> str:
@@ -425,6 +415,8 @@ class LiveSource(Source):
             return
         if uri == "rig://run":
             self._run_info(data)
+        elif uri == "rig://state":
+            self._state(data)
         elif uri.startswith("rig://dbc/"):
             name = uri[len("rig://dbc/"):]
             try:
@@ -440,6 +432,20 @@ class LiveSource(Source):
         if not self._dbc_pending:
             self._pending.append(CatalogUpdate(tuple(self._catalog), self._nodes_info))
 
+    def _state(self, data: bytes) -> None:
+        """``rig://state``: the latest E2E-state and timeout event of each message before this client
+        came, applied as the events they were."""
+        doc = self._json(data)
+        events = doc.get("events") if isinstance(doc, dict) else None
+        if not isinstance(events, list):
+            self._warn("rig://state is not a JSON object with events (statuses from now on)")
+            return
+        for e in events[:STATE_EVENTS_MAX]:
+            if isinstance(e, dict):
+                self._pending.append(EventUpdate(_int(e.get("log_ns")), _str(e.get("kind")) or "?",
+                                                 _str(e.get("text")), _str(e.get("message")),
+                                                 _str(e.get("role")), _str(e.get("state"))))
+
     def _run_info(self, data: bytes) -> None:
         doc = self._json(data)
         if not isinstance(doc, dict):
@@ -451,6 +457,7 @@ class LiveSource(Source):
                                        tuple(r for r in roles if isinstance(r, str))[:32]
                                        if isinstance(roles, list) else ()))
         self._nodes_info = node_infos(doc.get("nodes"))
+        self._fetch("rig://state")  # what the status events said before this client came
         dbcs = doc.get("dbc")
         names = [d for d in dbcs if isinstance(d, str) and d][:16] if isinstance(dbcs, list) else []
         if not names:

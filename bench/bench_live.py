@@ -1,0 +1,289 @@
+"""The live stream's cost to the loop, side by side: without it, unwatched, watched, and with a stalled client.
+
+    python bench/bench_live.py [--seconds S] [--repeat R] [--rows A,B] [--json OUT]
+
+Two tables from one run:
+
+1. **Loop lateness** (the issue's goal: percentiles unchanged within noise at 1 kHz with the
+   emfs_full rig). configs/emfs_full.yaml, both roles on its ``local:`` bus, the wall clock, 1 kHz,
+   the MCAP log written (as ``rig run`` does), for S seconds; each row in its own fresh process, once
+   per repeat, in an order rotated per repeat; the row with the median p99 is shown with the runs'
+   p99s beside it. Rows: ``no live stream``; ``live, no client`` (the server up, nobody subscribed);
+   ``live, 1 client`` (a client process subscribed to every channel, reading); ``live, 1 client +
+   1 stalled`` (one more that subscribes everything and reads nothing until the run is over, with a
+   4 KiB socket buffer, so its outbox overflows). The clients are the protocol client of the tests
+   (tests/foxglove_client.py), each its own process, connected and subscribed before the run starts.
+   Per client: the messages the rig offered it (logged while it was subscribed), those it received,
+   and the difference: what it lost (the SDK drops a slow client's oldest messages; it reports only
+   that an outbox was full, counted as ``outbox full``).
+2. **Sink cost per message on the loop thread** (goal <= 2 us): the records of 2 s of emfs_full
+   (virtual time, kept by a MemorySink: frames, signals, node samples) given again, as fast as they
+   can go, to ``LiveSink`` unwatched / watched by a reading client / watched by a reading and a
+   stalled client, and to ``McapSink`` (the log, for reference): ns per record by kind, medians of
+   ``--repeat`` passes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+HERE = Path(__file__).resolve().parent
+ROOT = HERE.parent
+if str(ROOT) not in sys.path:
+    sys.path.insert(0, str(ROOT))
+
+CONFIG = ROOT / "configs" / "emfs_full.yaml"
+CLIENT = ROOT / "tests" / "foxglove_client.py"
+ROWS = ("no live stream", "live, no client", "live, 1 client", "live, 1 client + 1 stalled")
+COST_ROWS = ("McapSink (log)", "LiveSink, no client", "LiveSink, 1 client", "LiveSink, 1 client + 1 stalled")
+STALLED_RCVBUF = 4096
+
+
+# -- clients ----------------------------------------------------------------------------------------
+class Clients:
+    """Client processes (tests/foxglove_client.py): started on a URL, connected and subscribed when
+    :meth:`wait_ready` returns; :meth:`finish` lets the stalled ones read and collects every count."""
+
+    def __init__(self, url: str, modes: Sequence[str], tmp: Path) -> None:
+        self.outs = [tmp / f"client{i}-{mode}.json" for i, mode in enumerate(modes)]
+        self.modes = list(modes)
+        self.procs = [
+            subprocess.Popen([sys.executable, str(CLIENT), url, "--mode", mode, "--out", str(out),
+                              *(["--rcvbuf", str(STALLED_RCVBUF)] if mode == "stall" else [])],
+                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+            for mode, out in zip(modes, self.outs, strict=True)
+        ]
+
+    def wait_ready(self, timeout_s: float = 30.0) -> None:
+        deadline = time.monotonic() + timeout_s
+        while not all(Path(f"{o}.ready").exists() for o in self.outs):
+            if time.monotonic() > deadline or any(p.poll() is not None for p in self.procs):
+                raise RuntimeError("bench_live: a client did not connect")
+            time.sleep(0.05)
+        time.sleep(0.3)  # the subscriptions reach the server
+
+    def finish(self) -> list[dict[str, Any]]:
+        for o in self.outs:  # the stalled clients read what reached them, then end
+            Path(f"{o}.ready").unlink(missing_ok=True)
+        results = []
+        for mode, p, o in zip(self.modes, self.procs, self.outs, strict=True):
+            try:
+                p.wait(timeout=120)
+            except subprocess.TimeoutExpired:
+                p.kill()
+            r = json.loads(o.read_text()) if o.exists() else {"received": -1}
+            r["mode"] = mode
+            results.append(r)
+        return results
+
+
+# -- table 1: one lateness row, in its own process ----------------------------------------------------
+def run_lateness(row: str, seconds: float) -> dict[str, Any]:
+    from rig.clock import VirtualClock, WallClock
+    from rig.config import load_config
+    from rig.live import LiveAddress, LiveSink
+    from rig.loop import Rig
+    from rig.realtime import REALTIME_OFF
+
+    with Rig(load_config(CONFIG), clock=VirtualClock(), log_path=False, realtime=REALTIME_OFF) as warm:
+        warm.run(200_000_000)  # numba's cached plant code loaded before the wall-clock run
+    modes = {"live, 1 client": ["read"], "live, 1 client + 1 stalled": ["read", "stall"]}.get(row, [])
+    with tempfile.TemporaryDirectory(prefix="bench-live-") as tmp:
+        live = LiveSink(LiveAddress("127.0.0.1", 0)) if row != "no live stream" else None
+        with Rig(load_config(CONFIG), clock=WallClock(), log_path=Path(tmp) / "b.mcap",
+                 sinks=[live] if live is not None else [], realtime=REALTIME_OFF) as rig:
+            clients = Clients(live.url, modes, Path(tmp)) if live is not None and modes else None
+            if clients is not None:
+                clients.wait_ready()
+            stats = rig.run(round(seconds * 1e9)).stats
+        report = live.report() if live is not None else None
+        received = clients.finish() if clients is not None else []
+    s = stats.summary()
+    lat = s["lateness_us"]
+    offered = [c.offered for c in report.clients] if report is not None else []
+    return {"cycles": s["cycles"], "p50": lat["p50"], "p99": lat["p99"], "p99.9": lat["p99.9"], "max": lat["max"],
+            "late_per_10k": s["late_over_500us_per_10k"], "skipped": s.get("cycles_skipped", 0),
+            "exec_p99": s["exec_us"]["p99"], "stopped_by": s["stopped_by"],
+            "sent": report.messages if report is not None else 0,
+            "outbox_full": report.outbox_full if report is not None else 0,
+            "offered": offered, "received": [r["received"] for r in received], "modes": modes}
+
+
+# -- table 2: sink cost per record -------------------------------------------------------------------
+def record_run() -> Any:
+    """2 s of emfs_full in virtual time, every record kept."""
+    from rig.clock import VirtualClock
+    from rig.config import load_config
+    from rig.loop import Rig
+    from rig.realtime import REALTIME_OFF
+    from rig.sinks import MemorySink
+
+    mem = MemorySink()
+    with Rig(load_config(CONFIG), clock=VirtualClock(), log_path=False, sinks=[mem], realtime=REALTIME_OFF) as rig:
+        rig.run(2_000_000_000)
+    return mem
+
+
+def time_sink(sink: Any, mem: Any) -> dict[str, float]:
+    """ns per record of each kind, the records given in their kind's order (one timed loop per kind)."""
+    per: dict[str, float] = {}
+    frame, signals, node = sink.frame, sink.signals, sink.node
+    perf = time.perf_counter_ns
+    t = perf()
+    for f in mem.frames:
+        frame(f.log_ns, f.direction, f.frame, f.channel, f.message)
+    per["frame"] = (perf() - t) / len(mem.frames)
+    t = perf()
+    for r in mem.signal_records:
+        signals(r.log_ns, r.name, r.values)
+    per["signals"] = (perf() - t) / len(mem.signal_records)
+    t = perf()
+    for r in mem.node_records:
+        node(r.log_ns, r.name, r.values)
+    per["node"] = (perf() - t) / len(mem.node_records)
+    return per
+
+
+def run_cost(repeat: int) -> dict[str, dict[str, Any]]:
+    from rig.live import LiveAddress, LiveSink
+    from rig.sinks import McapSink
+
+    mem = record_run()
+    assert mem.info is not None
+    out: dict[str, dict[str, Any]] = {}
+    with tempfile.TemporaryDirectory(prefix="bench-live-cost-") as tmp:
+        for row in COST_ROWS:
+            passes: list[dict[str, float]] = []
+            extra: dict[str, Any] = {}
+            for i in range(repeat):
+                if row.startswith("McapSink"):
+                    sink: Any = McapSink(Path(tmp) / f"c{i}.mcap")
+                    sink.start(mem.info)
+                    passes.append(time_sink(sink, mem))
+                    sink.close()
+                    continue
+                sink = LiveSink(LiveAddress("127.0.0.1", 0))
+                sink.start(mem.info)
+                modes = {"LiveSink, 1 client": ["read"], "LiveSink, 1 client + 1 stalled": ["read", "stall"]}.get(row, [])
+                clients = Clients(sink.url, modes, Path(tmp) / f"{len(out)}-{i}") if modes else None
+                if clients is not None:
+                    (Path(tmp) / f"{len(out)}-{i}").mkdir(exist_ok=True)
+                    clients.wait_ready()
+                passes.append(time_sink(sink, mem))
+                report = sink.report()
+                sink.close()
+                if clients is not None:
+                    got = clients.finish()
+                    extra = {"sent": report.messages if report else 0, "received": [g["received"] for g in got]}
+            out[row] = {k: statistics.median(p[k] for p in passes) for k in passes[0]} | extra
+    out["_records"] = {"frame": len(mem.frames), "signals": len(mem.signal_records), "node": len(mem.node_records)}
+    return out
+
+
+# -- orchestration -----------------------------------------------------------------------------------
+def run_rows(rows: Sequence[str], seconds: float, repeat: int) -> dict[str, list[dict[str, Any]]]:
+    runs: dict[str, list[dict[str, Any]]] = {r: [] for r in rows}
+    for rep in range(repeat):
+        order = list(rows[rep % len(rows):]) + list(rows[:rep % len(rows)])
+        for row in order:
+            argv = [sys.executable, str(Path(__file__).resolve()), "--child", row, "--seconds", repr(seconds)]
+            p = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=seconds * 4 + 180, check=False)
+            if p.returncode != 0:
+                tail = (p.stderr.strip().splitlines() or ["(no output)"])[-1]
+                print(f"bench_live: {row} run {rep + 1} failed (exit {p.returncode}): {tail}", file=sys.stderr)
+                runs[row].append({"failed": True, "error": tail})
+                continue
+            result = json.loads(p.stdout.strip().splitlines()[-1])
+            runs[row].append(result)
+            print(f"bench_live: {row} run {rep + 1}/{repeat}: p99 {result['p99']:.1f} us", file=sys.stderr, flush=True)
+    return runs
+
+
+def _num(v: float) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
+
+
+def lateness_table(runs: dict[str, list[dict[str, Any]]]) -> list[dict[str, str]]:
+    out = []
+    for row, rs in runs.items():
+        good = sorted((r for r in rs if not r.get("failed")), key=lambda r: r["p99"])
+        if not good:
+            out.append({"case": row, "runs": f"0 ({len(rs)} failed)"})
+            continue
+        m = good[(len(good) - 1) // 2]
+        clients = "; ".join(f"{mode}: offered {o}, received {r}, lost {o - r}"
+                            for mode, o, r in zip(m["modes"], m["offered"], m["received"], strict=False))
+        out.append({"case": row, "cycles": str(m["cycles"]), "p50 us": _num(m["p50"]), "p99 us": _num(m["p99"]),
+                    "p99.9 us": _num(m["p99.9"]), "max us": _num(m["max"]),
+                    ">500us /10k": f"{m['late_per_10k']:.1f}", "skipped": str(m["skipped"]),
+                    "exec p99 us": _num(m["exec_p99"]), "p99 of runs": " / ".join(_num(r["p99"]) for r in good),
+                    "sent": str(m["sent"]), "outbox full": str(m["outbox_full"]), "clients": clients or "-"})
+    return out
+
+
+def cost_table(cost: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
+    n = cost["_records"]
+    rows = []
+    for row in COST_ROWS:
+        c = cost[row]
+        total = sum(c[k] * n[k] for k in ("frame", "signals", "node")) / sum(n.values())
+        rows.append({"sink": row, "frame ns": f"{c['frame']:.0f}", "signals ns": f"{c['signals']:.0f}",
+                     "node ns": f"{c['node']:.0f}", "mean ns/record": f"{total:.0f}",
+                     "clients received / sent": (" / ".join(str(x) for x in c["received"]) + f" of {c['sent']}")
+                     if "received" in c else "-"})
+    return rows
+
+
+def markdown(rows: list[dict[str, str]]) -> str:
+    if not rows:
+        return ""
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    lines = ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+    lines += ["| " + " | ".join(r.get(k, "") for k in keys) + " |" for r in rows]
+    return "\n".join(lines)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--seconds", type=float, default=10.0, help="wall-clock seconds per lateness run")
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--rows", help="comma-separated lateness rows (default: all)")
+    ap.add_argument("--no-cost", action="store_true", help="skip the sink-cost table")
+    ap.add_argument("--json", help="write the raw results here")
+    ap.add_argument("--child", help=argparse.SUPPRESS)
+    args = ap.parse_args(argv)
+    if args.child:
+        print(json.dumps(run_lateness(args.child, args.seconds)))
+        return 0
+    rows = [r.strip() for r in args.rows.split(",")] if args.rows else list(ROWS)
+    unknown = [r for r in rows if r not in ROWS]
+    if unknown:
+        ap.error(f"unknown rows {unknown}; rows: {', '.join(ROWS)}")
+    runs = run_rows(rows, args.seconds, args.repeat)
+    cost = {} if args.no_cost else run_cost(args.repeat)
+    print(f"## Loop lateness, emfs_full at 1 kHz, wall clock, {args.seconds:g} s x {args.repeat} "
+          f"(cpus {os.cpu_count()})\n")
+    print(markdown(lateness_table(runs)))
+    if cost:
+        print(f"\n## Sink cost per record on the loop thread ({cost['_records']} records of 2 s emfs_full)\n")
+        print(markdown(cost_table(cost)))
+    if args.json:
+        Path(args.json).write_text(json.dumps({"lateness": runs, "cost": cost}, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
