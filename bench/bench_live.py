@@ -17,10 +17,13 @@ Two tables from one run:
    and the difference: what it lost (the SDK drops a slow client's oldest messages; it reports only
    that an outbox was full, counted as ``outbox full``).
 2. **Sink cost per message on the loop thread** (goal <= 2 us): the records of 2 s of emfs_full
-   (virtual time, kept by a MemorySink: frames, signals, node samples) given again, as fast as they
-   can go, to ``LiveSink`` unwatched / watched by a reading client / watched by a reading and a
-   stalled client, and to ``McapSink`` (the log, for reference): ns per record by kind, medians of
-   ``--repeat`` passes.
+   (virtual time, kept by a MemorySink: frames, signals, node samples) given again to ``LiveSink``
+   unwatched / watched by a reading client / watched by a reading and a stalled client, and to
+   ``McapSink`` (the log, for reference). ``paced``: at 1 kHz, each cycle's records back to back as the
+   loop gives them: the loop thread's CPU time per record (``time.thread_time_ns``: the cost to the
+   loop's thread), its wall time per record (with what other threads took the CPU from it meanwhile:
+   the SDK's, the clients'), the p99 of a cycle's wall time in the sink. ``back to back``: every record
+   of a kind at once (no pauses: the SDK's threads stay busy). Medians of ``--repeat`` passes.
 """
 
 from __future__ import annotations
@@ -116,6 +119,7 @@ def run_lateness(row: str, seconds: float) -> dict[str, Any]:
             "late_per_10k": s["late_over_500us_per_10k"], "skipped": s.get("cycles_skipped", 0),
             "exec_p99": s["exec_us"]["p99"], "stopped_by": s["stopped_by"],
             "sent": report.messages if report is not None else 0,
+            "dropped": report.dropped if report is not None else 0,
             "outbox_full": report.outbox_full if report is not None else 0,
             "offered": offered, "received": [r["received"] for r in received], "modes": modes}
 
@@ -136,7 +140,7 @@ def record_run() -> Any:
 
 
 def time_sink(sink: Any, mem: Any) -> dict[str, float]:
-    """ns per record of each kind, the records given in their kind's order (one timed loop per kind)."""
+    """ns per record of each kind given back to back (one timed loop per kind)."""
     per: dict[str, float] = {}
     frame, signals, node = sink.frame, sink.signals, sink.node
     perf = time.perf_counter_ns
@@ -155,12 +159,52 @@ def time_sink(sink: Any, mem: Any) -> dict[str, float]:
     return per
 
 
+def cycles_of(mem: Any) -> list[list[tuple[str, tuple[Any, ...]]]]:
+    """The records grouped into the loop cycles they came from (by log time), in their kinds' order."""
+    by_t: dict[int, list[tuple[str, tuple[Any, ...]]]] = {}
+    for f in mem.frames:
+        by_t.setdefault(f.log_ns, []).append(("frame", (f.log_ns, f.direction, f.frame, f.channel, f.message)))
+    for r in mem.signal_records:
+        by_t.setdefault(r.log_ns, []).append(("signals", (r.log_ns, r.name, r.values)))
+    for r in mem.node_records:
+        by_t.setdefault(r.log_ns, []).append(("node", (r.log_ns, r.name, r.values)))
+    return [by_t[t] for t in sorted(by_t)]
+
+
+def time_paced(sink: Any, cycles: list[list[tuple[str, tuple[Any, ...]]]]) -> dict[str, float]:
+    """The records at 1 kHz, a cycle's records back to back as the loop gives them: the loop thread's
+    CPU time and wall time per record, and the p99 of a cycle's wall time in the sink [us]."""
+    calls = {"frame": sink.frame, "signals": sink.signals, "node": sink.node}
+    perf, cpu = time.perf_counter_ns, time.thread_time_ns
+    wall_total = cpu_total = n = 0
+    per_cycle: list[int] = []
+    deadline = perf()
+    for records in cycles:
+        deadline += 1_000_000
+        while perf() < deadline - 300_000:
+            time.sleep(0.0002)
+        while perf() < deadline:
+            pass
+        w0, c0 = perf(), cpu()
+        for kind, args in records:
+            calls[kind](*args)
+        w, c = perf() - w0, cpu() - c0
+        wall_total += w
+        cpu_total += c
+        n += len(records)
+        per_cycle.append(w)
+    per_cycle.sort()
+    return {"paced_cpu": cpu_total / n, "paced_wall": wall_total / n,
+            "cycle_p99_us": per_cycle[int(len(per_cycle) * 0.99)] / 1000}
+
+
 def run_cost(repeat: int) -> dict[str, dict[str, Any]]:
     from rig.live import LiveAddress, LiveSink
     from rig.sinks import McapSink
 
     mem = record_run()
     assert mem.info is not None
+    cycles = cycles_of(mem)
     out: dict[str, dict[str, Any]] = {}
     with tempfile.TemporaryDirectory(prefix="bench-live-cost-") as tmp:
         for row in COST_ROWS:
@@ -170,7 +214,7 @@ def run_cost(repeat: int) -> dict[str, dict[str, Any]]:
                 if row.startswith("McapSink"):
                     sink: Any = McapSink(Path(tmp) / f"c{i}.mcap")
                     sink.start(mem.info)
-                    passes.append(time_sink(sink, mem))
+                    passes.append(time_sink(sink, mem) | time_paced(sink, cycles))
                     sink.close()
                     continue
                 sink = LiveSink(LiveAddress("127.0.0.1", 0))
@@ -180,9 +224,9 @@ def run_cost(repeat: int) -> dict[str, dict[str, Any]]:
                 if clients is not None:
                     (Path(tmp) / f"{len(out)}-{i}").mkdir(exist_ok=True)
                     clients.wait_ready()
-                passes.append(time_sink(sink, mem))
+                passes.append(time_sink(sink, mem) | time_paced(sink, cycles))
+                sink.close()  # the sender thread's last records go out
                 report = sink.report()
-                sink.close()
                 if clients is not None:
                     got = clients.finish()
                     extra = {"sent": report.messages if report else 0, "received": [g["received"] for g in got]}
@@ -240,7 +284,10 @@ def cost_table(cost: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
     for row in COST_ROWS:
         c = cost[row]
         total = sum(c[k] * n[k] for k in ("frame", "signals", "node")) / sum(n.values())
-        rows.append({"sink": row, "frame ns": f"{c['frame']:.0f}", "signals ns": f"{c['signals']:.0f}",
+        rows.append({"sink": row, "paced: loop CPU ns/record": f"{c['paced_cpu']:.0f}",
+                     "paced: wall ns/record": f"{c['paced_wall']:.0f}",
+                     "paced: cycle p99 us": f"{c['cycle_p99_us']:.1f}",
+                     "back to back: frame ns": f"{c['frame']:.0f}", "signals ns": f"{c['signals']:.0f}",
                      "node ns": f"{c['node']:.0f}", "mean ns/record": f"{total:.0f}",
                      "clients received / sent": (" / ".join(str(x) for x in c["received"]) + f" of {c['sent']}")
                      if "received" in c else "-"})

@@ -198,3 +198,35 @@ def test_bad_live_options_exit_1() -> None:
                            capture_output=True, text=True, timeout=120)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
         assert "Traceback" not in r.stderr
+
+
+def test_rig_test_streams_the_case_and_its_records(tmp_path: Path) -> None:
+    """``rig test --live``: one server for the cases; the client gets the case's signals and its test
+    records (steps, measurements, the case), each as the case's MCAP log holds it."""
+    proc = subprocess.Popen([*RIG, "test", "sequences/emfs_fuel/feedback_loss.seq.yaml", "--clock", "wall",
+                             "--log-dir", str(tmp_path), "--live", "127.0.0.1:0"], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
+    head = []
+    for line in proc.stdout:
+        head.append(line)
+        m = re.search(r"live: (ws://\S+)", line)
+        if m:
+            break
+    else:
+        pytest.fail("".join(head))
+    client = Client.connect(m.group(1))
+    client.subscribe_all()
+    client.read_until_closed()
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 0, "".join(head) + out + err
+    assert "1 client(s)" in out
+    logs = list(tmp_path.glob("*.mcap"))
+    assert len(logs) == 1
+    _, logged = mcap_messages(logs[0])
+    got = {(r.topic, r.log_time_ns, r.payload) for r in client.received}
+    assert got <= logged
+    topics = {r.topic for r in client.received}
+    assert {"/test/steps", "/test/measurements", "/test/cases", "/signals/EMFS_Fuel"} <= topics, topics
+    case = [json.loads(r.payload) for r in client.received if r.topic == "/test/cases"]
+    assert case[-1]["verdict"] == "pass"

@@ -19,8 +19,7 @@ from types import FrameType
 
 from rig.errors import ConfigError
 from rig.live.address import DEFAULT_HOST, DEFAULT_PORT, parse_address
-from rig.monitor.bus_source import TIMEOUT_CYCLES
-from rig.monitor.source import Source, SourceError
+from rig.monitor.source import TIMEOUT_CYCLES, Source, SourceError
 from rig.monitor.state import MonitorState
 
 EXIT_INTERRUPTED = 130

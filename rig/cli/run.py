@@ -7,6 +7,7 @@ import dataclasses
 import math
 from typing import TYPE_CHECKING, Any
 
+from rig.cli.live_options import add_live_arguments, live_address, live_line
 from rig.errors import BusError, ConfigError
 
 if TYPE_CHECKING:
@@ -16,8 +17,6 @@ if TYPE_CHECKING:
     from rig.replay.feed import ReplayFeed
     from rig.sinks import Sink
 
-#: where ``--live`` listens when no address is given
-DEFAULT_LIVE = "127.0.0.1:8765"
 #: exit codes of a run ended by a signal (128 + the signal's number), as shells report them
 EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
 
@@ -51,15 +50,7 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
     rp.add_argument("--replay-speed", type=float, default=1.0, metavar="X", help="log time scale (2 = twice as fast)")
     rp.add_argument("--replay-e2e", choices=("keep", "reprotect"), default="keep",
                     help="keep the logged E2E counters and CRCs, or protect every frame anew")
-    lv = r.add_argument_group("live stream", "watch the run while it runs: Foxglove (Open connection -> "
-                              "Foxglove WebSocket) or rig monitor --live")
-    lv.add_argument("--live", nargs="?", const="", metavar="[HOST:]PORT",
-                    help="serve the run's channels (those of its MCAP log) on a Foxglove WebSocket, "
-                         f"default {DEFAULT_LIVE}; a host other than loopback must be named (e.g. "
-                         "0.0.0.0:8765): the stream has no authentication")
-    lv.add_argument("--live-backlog", type=int, default=4096, metavar="N",
-                    help="messages kept per client before a client that falls behind loses its oldest "
-                         "(default 4096)")
+    add_live_arguments(r, "the run")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(func=_run)
 
@@ -102,21 +93,12 @@ def _replay_feed(args: argparse.Namespace, plan: RunPlan) -> ReplayFeed:
 
 def _live_sink(args: argparse.Namespace) -> LiveSink | None:
     """``--live [HOST:]PORT``: the live stream's sink (its server starts with the rig)."""
-    if args.live is None:
+    address = live_address(args)
+    if address is None:
         return None
-    from rig.live import LiveSink, parse_address
+    from rig.live import LiveSink
 
-    if not 1 <= args.live_backlog <= 1_000_000:
-        raise ConfigError(f"--live-backlog: expected a number of messages in 1..1000000, but got {args.live_backlog}.")
-    return LiveSink(parse_address(args.live or DEFAULT_LIVE), backlog=args.live_backlog)
-
-
-def _exposure(live: LiveSink) -> str:
-    """Who can watch: the stream has no authentication."""
-    if live.address.loopback:
-        return "no authentication: any user of this machine can watch"
-    return (f"no authentication: anyone who can reach {live.address.host} port {live.address.port} "
-            "can watch the run")
+    return LiveSink(address, backlog=args.live_backlog)
 
 
 def _realtime(args: argparse.Namespace, configured: RealtimeSettings) -> RealtimeSettings:
@@ -171,7 +153,7 @@ def _run(args: argparse.Namespace) -> int:
         for warning in rig.realtime.warnings:
             print(f"rig run: warning: realtime: {warning}", file=sys.stderr, flush=True)
         if live is not None:  # also with -q: where to connect (a port 0 is the system's pick)
-            print(f"live: {live.url} (Foxglove WebSocket); {_exposure(live)}", flush=True)
+            print(live_line(live.url, live.address), flush=True)
         if not args.quiet:
             print(f"rig: {cfg.name}: roles {', '.join(rig.role_names)} on {args.bus or cfg.bus}, "
                   f"{plan.clock.kind} clock, period {cfg.period_ns // 1000} us", flush=True)

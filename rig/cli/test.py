@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final, TextIO
 
+from rig.cli.live_options import add_live_arguments, live_address, live_line
 from rig.cli.progress import ProgressLine
 from rig.errors import BusError, ConfigError, RigError
 from rig.sequence.records import CaseRecord
@@ -39,6 +40,7 @@ from rig.sequence.verdict import Verdict, combine
 from rig.sinks import RunInfo, Sink
 
 if TYPE_CHECKING:
+    from rig.live import LiveServer
     from rig.sequence.file import CasePlan
 
 EXIT_PASSED: Final = 0
@@ -88,6 +90,7 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
                    help='run the cases whose id matches: substrings with "and", "or", "not", parentheses')
     t.add_argument("--tag", action="append", help="run only the cases with this tag (repeat: any of them)")
     t.add_argument("-q", "--quiet", action="store_true", help="no line per case and no progress: the table only")
+    add_live_arguments(t, "each case")
     t.set_defaults(func=_test)
 
 
@@ -389,6 +392,18 @@ def _write_outputs(args: argparse.Namespace, outcomes: Sequence[CaseOutcome], st
     return ok
 
 
+def _live_server(args: argparse.Namespace) -> LiveServer | None:
+    """``--live``: the stream's server, shared by the cases; it listens once the first case is built
+    (with that case's channels) and prints where."""
+    address = live_address(args)
+    if address is None:
+        return None
+    from rig.live import LiveServer
+
+    return LiveServer(address, name="rig test", backlog=args.live_backlog,
+                      on_listen=lambda url: print(live_line(url, address), flush=True))
+
+
 def _test(args: argparse.Namespace) -> int:
     from rig.bus import parse_bus_spec
 
@@ -412,9 +427,14 @@ def _test(args: argparse.Namespace) -> int:
     started = dt.datetime.now()
     outcomes: list[CaseOutcome] = []
     progress = _Progress(sys.stderr, len(chosen)) if not args.quiet and sys.stderr.isatty() else None
+    live = _live_server(args)
+    if live is not None:
+        from rig.live import LiveSink
     try:
         for i, (plan, name) in enumerate(zip(chosen, names, strict=True), 1):
-            sinks = [progress.begin(i, plan.id)] if progress is not None else []
+            sinks: list[Sink] = [progress.begin(i, plan.id)] if progress is not None else []
+            if live is not None:  # one server for every case: its clients stay subscribed
+                sinks.append(LiveSink(server=live))
             outcome = _run_one(plan, args, log_dir / name if log_dir is not None else None, sinks)
             outcomes.append(outcome)
             if progress is not None:
@@ -426,10 +446,14 @@ def _test(args: argparse.Namespace) -> int:
     finally:
         if progress is not None:
             progress.close()
+        if live is not None:
+            live.close()
     left = len(chosen) - len(outcomes)
     if not args.quiet:
         print()
     print("\n".join(verdict_table(outcomes, colour=colour)))
+    if live is not None:
+        print(live.report().line())
     if left:
         print(f"rig test: aborted; {left} case{'' if left == 1 else 's'} not run")
     written = _write_outputs(args, outcomes, started)

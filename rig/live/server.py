@@ -74,6 +74,7 @@ class LiveReport:
     encode_errors: int
     clients: list[ClientReport] = field(default_factory=list)
     notices: list[str] = field(default_factory=list)
+    dropped: int = 0  # records the loop could not hand to the stream's thread (it had fallen behind)
 
     def line(self) -> str:
         """One line for a run's summary."""
@@ -85,6 +86,8 @@ class LiveReport:
                      "dropped its oldest messages)")
         if self.encode_errors:
             text += f"; {self.encode_errors} records not JSON-able, not sent"
+        if self.dropped:
+            text += f"; {self.dropped} records dropped (the stream's thread fell behind)"
         return text
 
 
@@ -150,10 +153,12 @@ class LiveServer:
     """
 
     def __init__(self, address: LiveAddress, *, name: str, backlog: int = DEFAULT_BACKLOG,
-                 assets: Mapping[str, bytes | Callable[[], bytes]] | None = None) -> None:
+                 assets: Mapping[str, bytes | Callable[[], bytes]] | None = None,
+                 on_listen: Callable[[str], None] | None = None) -> None:
         self.address = address
         self.name = name
         self.backlog = backlog
+        self.on_listen = on_listen  # called with the URL once the server listens
         #: ``rig://<name>`` -> its bytes, or what makes them when a client asks (the SDK's thread)
         self.assets: dict[str, bytes | Callable[[], bytes]] = dict(assets or {})
         self.context = foxglove.Context()
@@ -203,6 +208,8 @@ class LiveServer:
         except Exception as exc:  # the SDK raises RuntimeError / OSError-like errors of its own
             raise LiveError(f"--live {a.host}:{a.port}: cannot listen: {_cause(exc)}") from None
         self._port = self._server.port
+        if self.on_listen is not None:
+            self.on_listen(self.url)
 
     @property
     def port(self) -> int:

@@ -1,12 +1,19 @@
-"""``LiveSink``: the run's records to the Foxglove live stream, from the loop thread.
+"""``LiveSink``: the run's records to the Foxglove live stream, handed over by the loop thread.
 
 The same topics, schemas and JSON bytes as the MCAP log (:mod:`rig.log.schemas`,
-:mod:`rig.log.payloads`), so a Foxglove layout made for a recorded run works live. Per record the
-loop thread tests the channel's subscriber count (kept by the server's callbacks); only then it
-encodes the record and hands the bytes to the SDK (``Channel.log``: queued per client, never waits),
-so an unwatched stream costs the loop almost nothing and a watched one about a microsecond or two
-per message (``bench/bench_live.py``). Nothing is buffered here: a client that falls behind loses
-its own oldest messages in the SDK (:mod:`rig.live.server`).
+:mod:`rig.log.payloads`), so a Foxglove layout made for a recorded run works live.
+
+The loop thread's share per record: a test of the channel's subscriber count (kept by the server's
+callbacks) and, when someone subscribed, one append to a deque. The stream's own thread
+(``rig-live``) takes them every :data:`SEND_PERIOD_S`, encodes them and hands the bytes to the SDK
+(``Channel.log``: queued per client, never waits). Handing over matters: on a small machine one
+``Channel.log`` that wakes the SDK's sending thread costs ~10 us (a futex wake-up, an IPI in a VM),
+which the loop would pay per message; and a Python thread holds the GIL, so on the wall clock the
+sender sleeps :data:`YIELD_S` after every :data:`YIELD_EVERY` records: the loop, waking from its
+sleep, never waits behind more than those few (``bench/bench_live.py`` measures both tables).
+At most :data:`MAX_PENDING` records wait; past that the loop drops them and counts them
+(``dropped``). A client that falls behind loses its own oldest messages in the SDK
+(:mod:`rig.live.server`).
 
 Channels: ``/can/rx``, ``/can/tx``, ``/rig/events``, ``/rig/stats``, ``/test/*``, one
 ``/signals/<Message>`` per message the run decodes (:attr:`rig.sinks.RunInfo.signals`) and one
@@ -15,11 +22,16 @@ Channels: ``/can/rx``, ``/can/tx``, ``/rig/events``, ``/rig/stats``, ``/test/*``
 
 from __future__ import annotations
 
+import dataclasses
 import json
-from collections.abc import Mapping
-from typing import Any
+import threading
+import time
+from collections import deque
+from collections.abc import Callable, Mapping, Sequence
+from typing import Any, Final
 
 import can
+import foxglove
 
 from rig.live.address import LiveAddress
 from rig.live.server import DEFAULT_BACKLOG, LiveChannel, LiveReport, LiveServer
@@ -44,9 +56,19 @@ from rig.log.schemas import (
     stats_schema,
     test_record_schema,
 )
+from rig.realtime import HelperThread
 from rig.sinks import RunInfo, Sink
 
 _NOT_JSON = (TypeError, ValueError, AttributeError, OverflowError)
+_FRAME, _OBJECT, _DUMPS = 0, 1, 2  # what a pending record needs: the frame encoder, its channel's, dumps
+_LOG = foxglove.Channel.log
+#: how often the sender thread takes what the loop handed over [s]
+SEND_PERIOD_S: Final = 0.005
+#: on the wall clock the sender sleeps YIELD_S [s] after every YIELD_EVERY records it sent
+YIELD_EVERY: Final = 16
+YIELD_S: Final = 0.00005
+#: records waiting for the sender at most; beyond, the loop drops them and counts them
+MAX_PENDING: Final = 50_000
 #: event kinds whose latest per message rig://state serves: kind -> the status it tells
 _STATUS_KINDS = {"e2e_state": "e2e", "timeout": "timeout", "timeout_end": "timeout"}
 #: messages (role, message, status) rig://state keeps
@@ -58,18 +80,34 @@ class LiveSink(Sink):
 
     The server starts in :meth:`start` (when the rig is built, before its first cycle); :attr:`url`
     says where. :meth:`report` tells what it sent and to whom. ``backlog``: messages the SDK keeps per
-    client before that client loses its oldest ones.
+    client before that client loses its oldest ones. With ``server`` (one :class:`LiveServer` for a
+    series of runs, e.g. the cases of ``rig test``) the sink adds its run's channels and assets to it,
+    starts it if it is not listening yet, and leaves it open at :meth:`close`: clients stay connected
+    and subscribed from one run to the next.
     """
 
-    def __init__(self, address: LiveAddress, *, backlog: int = DEFAULT_BACKLOG) -> None:
-        self.address = address
+    def __init__(self, address: LiveAddress | None = None, *, backlog: int = DEFAULT_BACKLOG,
+                 server: LiveServer | None = None) -> None:
+        if server is not None:
+            address = server.address
+        elif address is None:
+            raise ValueError("LiveSink: give an address (a server of its own) or a server (shared)")
+        self.address: LiveAddress = address
         self.backlog = backlog
-        self.server: LiveServer | None = None
+        self.server: LiveServer | None = server
+        self._owns_server = server is None
         self._frames = FrameEncoder()
         self._signals: dict[str, tuple[LiveChannel, ObjectEncoder]] = {}
         self._nodes: dict[str, tuple[LiveChannel, ObjectEncoder]] = {}
         self._tests: dict[str, LiveChannel] = {}
         self._status: dict[tuple[str, str, str], tuple[int, dict[str, Any]]] = {}
+        #: records handed from the loop to the sender thread (deque: append and popleft are atomic)
+        self._pending: deque[tuple[Any, ...]] = deque()
+        self.max_pending = MAX_PENDING
+        self.dropped = 0  # records the loop could not hand over: the sender thread had fallen behind
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._wall = True
 
     @property
     def url(self) -> str:
@@ -77,8 +115,11 @@ class LiveSink(Sink):
         return self.server.url if self.server is not None else f"ws://{self.address.host}:{self.address.port}"
 
     def start(self, info: RunInfo) -> None:
-        server = self.server = LiveServer(self.address, name=f"rig {info.name}", backlog=self.backlog,
-                                          assets={**_assets(info), "state": self._state_asset})
+        assets: dict[str, bytes | Callable[[], bytes]] = {**_assets(info), "state": self._state_asset}
+        if self.server is None:
+            self.server = LiveServer(self.address, name=f"rig {info.name}", backlog=self.backlog)
+        server = self.server
+        server.assets.update(assets)  # a shared server (rig test): this run's from now on
         self._rx = server.channel(TOPIC_RX, SCHEMA_FRAME, FRAME_SCHEMA)
         self._tx = server.channel(TOPIC_TX, SCHEMA_FRAME, FRAME_SCHEMA)
         self._events = server.channel(TOPIC_EVENTS, SCHEMA_EVENT, EVENT_SCHEMA)
@@ -91,6 +132,9 @@ class LiveSink(Sink):
         for kind, (topic, title) in TEST_TOPICS.items():
             self._tests[kind] = server.channel(topic, title, test_record_schema(kind))
         server.start()  # every channel exists before the first client can connect
+        self._wall = info.clock == "wall"
+        self._thread = threading.Thread(target=self._send, name="rig-live", daemon=True)
+        self._thread.start()
 
     def _signal_out(self, message: str, values: Mapping[str, Any]) -> tuple[LiveChannel, ObjectEncoder]:
         assert self.server is not None
@@ -109,42 +153,66 @@ class LiveSink(Sink):
     def frame(self, log_ns: int, direction: str, frame: can.Message, channel: str, message: str) -> None:
         ch = self._tx if direction == "tx" else self._rx
         if ch.subscribers:
-            try:
-                payload = self._frames(frame, channel, message)
-            except _NOT_JSON:
-                self._not_json()
-                return
-            ch.channel.log(payload, log_time=log_ns)
-            ch.logged += 1
+            pending = self._pending
+            if len(pending) < self.max_pending:
+                pending.append((ch, _FRAME, log_ns, frame, channel, message))
+            else:
+                self.dropped += 1
 
     def signals(self, log_ns: int, message: str, values: Mapping[str, float | int | str]) -> None:
         ch, encode = self._signals.get(message) or self._signal_out(message, values)
         if ch.subscribers:
-            self._object(ch, encode, log_ns, values)
+            pending = self._pending
+            if len(pending) < self.max_pending:
+                pending.append((ch, _OBJECT, log_ns, encode, values, None))
+            else:
+                self.dropped += 1
 
     def node(self, log_ns: int, node: str, values: Mapping[str, float | int | str | bool]) -> None:
         ch, encode = self._nodes.get(node) or self._node_out(node, values)
         if ch.subscribers:
-            self._object(ch, encode, log_ns, values)
+            pending = self._pending
+            if len(pending) < self.max_pending:
+                pending.append((ch, _OBJECT, log_ns, encode, values, None))
+            else:
+                self.dropped += 1
 
-    def _object(self, ch: LiveChannel, encode: ObjectEncoder, log_ns: int, values: Mapping[str, Any]) -> None:
-        try:
-            payload = encode(values)
-        except _NOT_JSON:
-            self._not_json()
-            return
-        ch.channel.log(payload, log_time=log_ns)
-        ch.logged += 1
-
-    def _dumps(self, ch: LiveChannel, log_ns: int, record: Mapping[str, Any]) -> None:
+    def _record(self, ch: LiveChannel, log_ns: int, record: Mapping[str, Any]) -> None:
         if ch.subscribers:
+            if len(self._pending) < self.max_pending:
+                self._pending.append((ch, _DUMPS, log_ns, record, None, None))
+            else:
+                self.dropped += 1
+
+    # ------------------------------------------------------------------ the stream's thread
+    def _send(self) -> None:
+        """The sender thread: every SEND_PERIOD_S, what the loop handed over, encoded and logged."""
+        stop = self._stop
+        while not stop.wait(SEND_PERIOD_S):
+            self._drain(YIELD_EVERY if self._wall else 0)
+
+    def _drain(self, yield_every: int) -> None:
+        """Encode and log every pending record; on the wall clock the GIL is given back every
+        ``yield_every`` records (a real sleep: the loop never waits for more than a few records)."""
+        pending, frames, log = self._pending, self._frames, _LOG
+        n = 0
+        while pending:
+            ch, kind, log_ns, a, b, c = pending.popleft()
             try:
-                payload = dumps(record)
+                if kind == _FRAME:
+                    payload = frames(a, b, c)
+                elif kind == _OBJECT:
+                    payload = a(b)
+                else:
+                    payload = dumps(a)
             except _NOT_JSON:
                 self._not_json()
-                return
-            ch.channel.log(payload, log_time=log_ns)
+                continue
+            log(ch.channel, payload, log_time=log_ns)
             ch.logged += 1
+            n += 1
+            if yield_every and n % yield_every == 0:
+                time.sleep(YIELD_S)
 
     def _not_json(self) -> None:
         if self.server is not None:
@@ -152,7 +220,7 @@ class LiveSink(Sink):
 
     # ------------------------------------------------------------------ the rarer records
     def stats(self, log_ns: int, stats: Mapping[str, Any]) -> None:
-        self._dumps(self._stats, log_ns, stats)
+        self._record(self._stats, log_ns, stats)
 
     def event(self, log_ns: int, kind: str, text: str, fields: Mapping[str, Any]) -> None:
         record = {"kind": kind, "text": text, **fields}
@@ -161,7 +229,7 @@ class LiveSink(Sink):
             key = (group, str(fields.get("role", "")), str(fields.get("message", "")))
             if key in self._status or len(self._status) < STATUS_KEPT:
                 self._status[key] = (log_ns, record)
-        self._dumps(self._events, log_ns, record)
+        self._record(self._events, log_ns, record)
 
     def _state_asset(self) -> bytes:
         """``rig://state``: the latest E2E state and timeout event of each received message, oldest
@@ -175,7 +243,7 @@ class LiveSink(Sink):
     def test_record(self, log_ns: int, kind: str, record: Mapping[str, Any]) -> None:
         ch = self._tests.get(kind)
         if ch is not None:
-            self._dumps(ch, log_ns, record)
+            self._record(ch, log_ns, record)
 
     def attachment(self, name: str, data: bytes, media_type: str) -> None:
         if self.server is not None:
@@ -183,14 +251,26 @@ class LiveSink(Sink):
 
     def end(self, log_ns: int, summary: Mapping[str, Any]) -> None:
         if self.server is not None:
-            self._dumps(self._stats, log_ns, {"final": True, **summary})
+            self._record(self._stats, log_ns, {"final": True, **summary})
 
     def report(self) -> LiveReport | None:
         """What the stream sent, and to whom (None before :meth:`start`)."""
-        return self.server.report() if self.server is not None else None
+        if self.server is None:
+            return None
+        return dataclasses.replace(self.server.report(), dropped=self.dropped)
+
+    def threads(self) -> Sequence[HelperThread]:
+        t = self._thread
+        return (HelperThread("rig-live", t.native_id),) if t is not None and t.native_id is not None else ()
 
     def close(self) -> None:
-        if self.server is not None:
+        """The rest of the records sent, then the server stopped (safe twice)."""
+        t, self._thread = self._thread, None
+        if t is not None:
+            self._stop.set()
+            t.join()
+            self._drain(0)
+        if self.server is not None and self._owns_server:
             self.server.close()
 
 

@@ -38,6 +38,7 @@ from rig.e2e import ACCEPTED, E2EReceiver, E2EStatus, e2e_spec
 from rig.e2e_state import E2EState, E2EStateMachine
 from rig.errors import RigError
 from rig.monitor.source import (
+    TIMEOUT_CYCLES,
     BusCounters,
     CatalogUpdate,
     EndUpdate,
@@ -60,8 +61,6 @@ __all__ = ["BATCH_FRAMES", "FLUSH_NS", "TIMEOUT_CYCLES", "BusSource", "load_cata
 BATCH_FRAMES = 1000
 #: how often the thread hands the screen its coalesced updates [ns]
 FLUSH_NS = 100_000_000
-#: a received message silent for more than this many cycle times has timed out
-TIMEOUT_CYCLES = 3
 #: unknown ids remembered (for the "unknown ids" line); more are only counted
 UNKNOWN_IDS_MAX = 64
 #: events of one kind per message shown in full: the first 10, then every 1000th

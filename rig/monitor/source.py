@@ -23,6 +23,9 @@ from typing import Self
 
 from rig.errors import RigError
 
+#: a received message silent for more than this many cycle times has timed out (the bus source's rule)
+TIMEOUT_CYCLES = 3
+
 __all__ = [
     "QUEUE_MAX",
     "BusCounters",

@@ -1,0 +1,45 @@
+"""``--live [HOST:]PORT`` and ``--live-backlog N``: the live-stream options of ``rig run`` and ``rig test``."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Final
+
+from rig.errors import ConfigError
+from rig.live.address import DEFAULT_HOST, DEFAULT_PORT, LiveAddress, parse_address
+
+DEFAULT_LIVE: Final = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
+DEFAULT_BACKLOG: Final = 4096
+MAX_BACKLOG: Final = 1_000_000
+
+
+def add_live_arguments(parser: argparse.ArgumentParser, what: str) -> None:
+    """The options, in a group of their own; ``what`` is what is streamed ("the run", "each case")."""
+    lv = parser.add_argument_group("live stream", f"watch {what} while it runs: Foxglove (Open connection -> "
+                                   "Foxglove WebSocket) or rig monitor --live")
+    lv.add_argument("--live", nargs="?", const="", metavar="[HOST:]PORT",
+                    help="serve the channels of the MCAP log on a Foxglove WebSocket, default "
+                         f"{DEFAULT_LIVE}; a host other than loopback must be named (e.g. 0.0.0.0:8765): "
+                         "the stream has no authentication")
+    lv.add_argument("--live-backlog", type=int, default=DEFAULT_BACKLOG, metavar="N",
+                    help="messages kept per client before a client that falls behind loses its oldest "
+                         f"(default {DEFAULT_BACKLOG})")
+
+
+def live_address(args: argparse.Namespace) -> LiveAddress | None:
+    """Where ``--live`` listens (None without it); ConfigError (one line) for a bad address or backlog."""
+    if args.live is None:
+        return None
+    if not 1 <= args.live_backlog <= MAX_BACKLOG:
+        raise ConfigError(f"--live-backlog: expected a number of messages in 1..{MAX_BACKLOG}, "
+                          f"but got {args.live_backlog}.")
+    return parse_address(args.live or DEFAULT_LIVE)
+
+
+def live_line(url: str, address: LiveAddress) -> str:
+    """What ``rig run`` / ``rig test`` print when the stream listens: where, and who can watch."""
+    if address.loopback:
+        who = "no authentication: any user of this machine can watch"
+    else:
+        who = f"no authentication: anyone who can reach {address.host} port {address.port} can watch"
+    return f"live: {url} (Foxglove WebSocket); {who}"
