@@ -230,3 +230,29 @@ def test_rig_test_streams_the_case_and_its_records(tmp_path: Path) -> None:
     assert {"/test/steps", "/test/measurements", "/test/cases", "/signals/EMFS_Fuel"} <= topics, topics
     case = [json.loads(r.payload) for r in client.received if r.topic == "/test/cases"]
     assert case[-1]["verdict"] == "pass"
+
+
+def test_records_the_stream_cannot_take_are_dropped_and_counted() -> None:
+    """The loop never waits for the stream's thread: past ``max_pending`` waiting records it drops
+    them and counts them; the run goes on to its end and the report says how many."""
+    from rig.clock import VirtualClock
+    from rig.config import load_config
+    from rig.live import LiveSink
+    from rig.loop import Rig
+
+    sink = LiveSink(LiveAddress("127.0.0.1", 0))
+    with Rig(load_config(ROOT / "configs/emfs_full.yaml"), clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
+        sink.max_pending = 20
+        client = Client.connect(sink.url)
+        client.subscribe_all()
+        while not any(ch.subscribers for ch in sink.server.channels.values()):  # type: ignore[union-attr]
+            client.read_for(0.05)
+        reader = threading.Thread(target=client.read_until_closed, daemon=True)
+        reader.start()
+        result = rig.run(5_000_000_000)
+    reader.join(30)
+    report = sink.report()
+    assert result.stats.cycles == 5000 and result.stats.stopped_by == "duration"
+    assert report is not None and report.dropped > 0
+    assert f"{report.dropped} records dropped" in report.line()
+    assert report.messages > 0 and len(client.received) <= report.messages
