@@ -303,6 +303,16 @@ def markdown(rows: list[dict[str, str]]) -> str:
     return "\n".join(lines)
 
 
+def run(quick: bool = False) -> list[dict[str, str]]:
+    """The lateness table (bench/run.py): 3 s once (quick), else 10 s three times."""
+    return lateness_table(run_rows(ROWS, 3.0 if quick else 10.0, 1 if quick else 3))
+
+
+def run_costs(quick: bool = False) -> list[dict[str, str]]:
+    """The sink-cost table (bench/run.py)."""
+    return cost_table(run_cost(1 if quick else 3))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=10.0, help="wall-clock seconds per lateness run")
