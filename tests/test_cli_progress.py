@@ -4,12 +4,15 @@ own thread from the loop's stats windows, cleared before the summary; never with
 from __future__ import annotations
 
 import io
+import math
 import os
 import pty
 import re
+import select
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -23,13 +26,31 @@ LINE = re.compile(r"\r\x1b\[Krig run: (\d+\.\d) / 2\.5 s  (\d+\.\d\d)x real time
                   r"\(worst [\d.]+ us\)  E2E errors 0  timeouts 0")
 
 
-def on_a_tty(argv: list[str]) -> tuple[int, str]:
-    """``argv`` with stdout on a pseudo-terminal: (exit code, everything it wrote there)."""
+def on_a_tty(argv: list[str], *, keys: list[bytes] | None = None, after: bytes = b"#0 ",
+             key_every_s: float = 0.3, timeout_s: float = 90) -> tuple[int, str]:
+    """``argv`` with stdout on a pseudo-terminal: (exit code, everything it wrote there). ``keys``:
+    stdin is the terminal too, and once the program has written ``after`` these keys are typed,
+    one every ``key_every_s`` [s]. A program still running after ``timeout_s`` is killed (a hang
+    fails the test, with what it wrote)."""
     leader, follower = pty.openpty()
-    proc = subprocess.Popen(argv, stdout=follower, stderr=subprocess.PIPE, cwd=ROOT)
+    proc = subprocess.Popen(argv, stdout=follower, stdin=follower if keys is not None else None,
+                            stderr=subprocess.PIPE, cwd=ROOT)
     os.close(follower)
-    chunks = []
+    chunks: list[bytes] = []
+    pending = list(keys or [])
+    next_key = math.inf
+    deadline = time.monotonic() + timeout_s
     while True:
+        now = time.monotonic()
+        if now > deadline:
+            proc.kill()
+            break
+        if pending and now >= next_key:
+            os.write(leader, pending.pop(0))
+            next_key = now + key_every_s
+        ready, _, _ = select.select([leader], [], [], min(0.05, max(0.0, deadline - now)))
+        if not ready:
+            continue
         try:
             data = os.read(leader, 65536)
         except OSError:  # the terminal's other end closed: the process has exited
@@ -37,6 +58,8 @@ def on_a_tty(argv: list[str]) -> tuple[int, str]:
         if not data:
             break
         chunks.append(data)
+        if pending and next_key == math.inf and after in b"".join(chunks):
+            next_key = time.monotonic() + key_every_s
     os.close(leader)
     return proc.wait(timeout=60), b"".join(chunks).decode(errors="replace")
 
@@ -164,3 +187,97 @@ def test_export_progress_renders_the_position() -> None:
     assert unknown.render() == "rig log export: 10 messages  0.0 s of log"
     at.records, at.log_time_ns = 20, start + 7_500_000_000
     assert unknown.render() == "rig log export: 20 messages  2.5 s of log"
+
+
+# ---------------------------------------------------------------------- rig replay
+REPLAY_LINE = re.compile(r"\r\x1b\[Krig replay: ([\d,]+) / 940 frames(  pass (\d)/2)?  (\d+\.\d) / 2\.0 s  "
+                         r"late p99 [\d.]+ us")
+
+
+@pytest.fixture(scope="module")
+def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """2 s of the EMFS rig in virtual time: 940 frames, the last at 1.99 s."""
+    path = tmp_path_factory.mktemp("progress") / "short.mcap"
+    done = subprocess.run([sys.executable, "-m", "rig", "run", str(ROOT / "configs" / "emfs_fuel.yaml"), "--clock",
+                           "virtual", "--duration", "2", "--log", str(path), "-q"],
+                          capture_output=True, text=True, cwd=ROOT, timeout=120, check=False)
+    assert done.returncode == 0, done.stderr
+    return path
+
+
+def replay(log: Path, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "rig", "replay", str(log), "--bus", f"local:progress-{os.getpid()}", *extra]
+
+
+def test_rig_replay_on_a_terminal_shows_progress_and_clears_it_before_the_report(short_log: Path) -> None:
+    code, text = on_a_tty(replay(short_log))
+    assert code == 0, text
+    lines = [(int(n.replace(",", "")), float(at)) for n, _, _, at in REPLAY_LINE.findall(text)]
+    assert len(lines) >= 3, text  # ~2 s of replay, a redraw every 0.2 s
+    assert lines == sorted(lines) and all(0 < n <= 940 and at <= 2.0 for n, at in lines)
+    assert all(abs(at - n / 470) < 0.1 for n, at in lines)  # 470 frames a second of log
+    report = text.index("replay: 940 frames sent")
+    assert text[:report].endswith(CLEAR) and "rig replay: " not in text[report:]
+
+
+def test_rig_replay_progress_counts_the_loop_passes(short_log: Path) -> None:
+    code, text = on_a_tty(replay(short_log, "--loop", "2", "--speed", "2"))
+    assert code == 0, text
+    passes = [p for _, _, p, _ in REPLAY_LINE.findall(text.replace("/ 1,880 frames", "/ 940 frames"))]
+    assert passes and set(passes) <= {"1", "2"} and "2" in passes, text
+    assert passes == sorted(passes)
+
+
+def test_no_replay_progress_with_q_a_pipe_or_step_mode(short_log: Path) -> None:
+    code, text = on_a_tty(replay(short_log, "-q"))
+    assert code == 0 and "rig replay:" not in text and CLEAR not in text
+    piped = subprocess.run(replay(short_log), capture_output=True, text=True, cwd=ROOT, timeout=60, check=False)
+    assert piped.returncode == 0 and "\x1b" not in piped.stdout and "replay: 940 frames sent" in piped.stdout
+    # step mode on a terminal: a frame per key, already printed one by one; a key every 0.3 s, then q
+    code, text = on_a_tty(replay(short_log, "--step"), keys=[b" "] * 4 + [b"q"], key_every_s=0.3)
+    assert code == 130, text
+    assert text.count("#") >= 4 and CLEAR not in text, text
+
+
+def test_replay_position_and_error_tally() -> None:
+    import numpy as np
+
+    from rig.bus import open_bus, parse_bus_spec
+    from rig.cli.progress import ReplayProgress
+    from rig.replay.frames import FrameTableBuilder
+    from rig.replay.player import Player
+    from rig.replay.select import Selection, make_schedule, select
+    from rig.replay.timing import ErrorTally, TimingRecorder
+
+    builder = FrameTableBuilder()
+    for i in range(100):  # 100 frames, 10 ms apart, 1 s after the epoch
+        builder.add(1_000_000_000 + i * 10_000_000, 0x100, 0, 1, b"\x01")
+    table = builder.build()
+    schedule = make_schedule(table, select(table, Selection(), []), speed=1, loops=3)
+    with open_bus(parse_bus_spec("local:progress-position")) as bus, Player(table, schedule, bus) as player:
+        progress = ReplayProgress(player)
+        assert progress.render() is None  # nothing sent yet
+        player.timing.frames_sent, player.timing.frames_failed = 149, 1  # the loop's own counters
+        pos = player.position()
+        assert (pos.frames_done, pos.frames_total, pos.log_ns, pos.log_end_ns, pos.pass_index, pos.passes) == \
+            (150, 300, 490_000_000, 990_000_000, 1, 3)
+        player.recorder = TimingRecorder(300)
+        for e in (1_000, 2_000, 30_000):
+            player.recorder.add(e)
+        assert progress.render() == "rig replay: 150 / 300 frames  pass 2/3  0.5 / 1.0 s  late p99 30 us"
+    tally = ErrorTally()
+    rng = np.random.default_rng(7)
+    errors = rng.exponential(20_000, 10_000).astype(np.int64) - 50  # a few early (negative) frames
+    tally.add(errors[:3_000])
+    tally.add(errors[3_000:])
+    ordered = np.sort(np.maximum(errors, 0))
+    for q in (0.5, 0.99, 1.0):
+        exact = ordered[max(0, int(np.ceil(q * len(ordered))) - 1)] / 1000
+        assert abs(tally.percentile_us(q) - exact) <= exact * 0.004 + 0.001
+    recorder = TimingRecorder(8)  # a ring of 8: a reader far behind gets the last 8
+    for e in range(20):
+        recorder.add(e)
+    new, count = recorder.errors_since(5)
+    assert count == 20 and new.tolist() == list(range(12, 20))
+    new, count = recorder.errors_since(17)
+    assert new.tolist() == [17, 18, 19] and recorder.errors_since(20)[0].tolist() == []
