@@ -9,11 +9,11 @@ import subprocess
 import sys
 import time
 import uuid
-from collections.abc import Callable
 from pathlib import Path
 
 import can
 import pytest
+from monitor_screen import wait_screen
 from rich.console import Console
 
 from rig.bus import RigBus, open_bus
@@ -47,17 +47,6 @@ def send(bus: RigBus, frame_id: int, data: bytes, **kw: object) -> None:
     bus.send(can.Message(arbitration_id=frame_id, data=data, is_extended_id=False, **kw))  # type: ignore[arg-type]
 
 
-def pump(source: Source, state: MonitorState, until: Callable[[Screen], bool], timeout: float = 10.0) -> Screen:
-    deadline = time.monotonic() + timeout
-    while True:
-        state.apply_all(source.updates.drain(100_000))
-        screen = state.screen()
-        if until(screen):
-            return screen
-        assert time.monotonic() < deadline, f"never reached: {screen}"
-        time.sleep(0.01)
-
-
 def row(screen: Screen, name: str) -> MessageRow | None:
     return next((r for r in screen.messages if r.name == name), None)
 
@@ -74,7 +63,7 @@ def test_bus_values_rate_e2e_timeout_unknown_bad() -> None:
             time.sleep(0.01)
         send(sender, 0x7AB, b"\x01\x02")  # no DBC has it
         send(sender, 0x202, b"\x00\x01")  # too short for EMFS_Fuel
-        screen = pump(source, state, lambda s: (r := row(s, "EMFS_Fuel")) is not None and r.count == 51
+        screen = wait_screen(source, state, lambda s: (r := row(s, "EMFS_Fuel")) is not None and r.count == 51
                       and r.e2e.text == "VALID" and "unknown ids 1 (0x7AB)" in s.traffic)
         fuel = row(screen, "EMFS_Fuel")
         assert fuel is not None and fuel.bad == 1 and fuel.cycle_ms == 10
@@ -82,12 +71,12 @@ def test_bus_values_rate_e2e_timeout_unknown_bad() -> None:
         assert 50.0 < float(fuel.rate.text) < 110.0  # sleep(0.01) on a loaded machine: about 100 Hz
         assert "bad frames 1" in screen.traffic and fuel.timeout.text == "ok"
         # silent: after 3 cycle times a TIMEOUT, in red; a garbage CRC makes E2E degrade
-        screen = pump(source, state, lambda s: (r := row(s, "EMFS_Fuel")) is not None and r.timeout.text == "TIMEOUT")
+        screen = wait_screen(source, state, lambda s: (r := row(s, "EMFS_Fuel")) is not None and r.timeout.text == "TIMEOUT")
         assert any(e.kind == "timeout" and "EMFS_Fuel" in e.text for e in screen.events)
         bad_crc = bytes([frames[50][0] ^ 0xFF]) + frames[50][1:]
         for data in (bad_crc, bad_crc, bad_crc, bad_crc):
             send(sender, 0x202, data)
-        screen = pump(source, state, lambda s: (r := row(s, "EMFS_Fuel")) is not None and r.count == 55
+        screen = wait_screen(source, state, lambda s: (r := row(s, "EMFS_Fuel")) is not None and r.count == 55
                       and r.e2e.level is Level.BAD)
         assert any(e.kind == "timeout_end" for e in screen.events)  # a bad frame is a reception too
         fuel = row(screen, "EMFS_Fuel")
@@ -105,7 +94,7 @@ def test_flood_is_bounded_and_garbage_never_fatal() -> None:
         for k in range(20_000):  # as fast as the sender goes, random ids and lengths
             send(sender, (k * 7919) % 0x800, bytes((k + j) & 0xFF for j in range(k % 9)))
         send(sender, 0x1FFFFFFF & 0x7FF, b"")
-        screen = pump(source, state, lambda s: s.traffic.startswith("frames 20001 "), timeout=30)
+        screen = wait_screen(source, state, lambda s: s.traffic.startswith("frames 20001 "), timeout=30)
         assert source.running and source.updates.dropped == 0
         assert len(screen.messages) <= 7  # the DBC's messages only; unknown ids counted
         assert "unknown ids" in screen.traffic

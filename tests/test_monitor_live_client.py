@@ -9,12 +9,13 @@ import json
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import foxglove
 import pytest
+from monitor_screen import wait_screen
 
 from rig.monitor.live_client import LiveSource
 from rig.monitor.source import SourceError
@@ -92,18 +93,6 @@ def fake() -> Iterator[FakeRig]:
         rig.stop()
 
 
-def wait_state(source: LiveSource, state: MonitorState, until: Callable[[Screen], bool], timeout: float = 10.0) -> Screen:
-    deadline = time.monotonic() + timeout
-    while True:
-        state.apply_all(source.updates.drain(100_000))
-        screen = state.screen()
-        if until(screen):
-            return screen
-        if time.monotonic() > deadline:
-            raise AssertionError(f"never reached; screen: {screen}")
-        time.sleep(0.02)
-
-
 def row(screen: Screen, name: str) -> object:
     return next((r for r in screen.messages if r.name == name), None)
 
@@ -138,7 +127,7 @@ def test_stream_decoded_into_the_state(fake: FakeRig) -> None:
                                  "role": "ecu", "message": "EMFS_Fuel", "state": "VALID"}, T0 + MS * 30)
         fake.log("/rig/events", {"kind": "timeout", "text": 'ecu: message "EMFS_Fuel" not received for 30 ms',
                                  "role": "ecu", "message": "EMFS_Fuel"}, T0 + MS * 1000)
-        screen = wait_state(source, state, lambda s: bool(s.nodes) and s.stats is not None and any(
+        screen = wait_screen(source, state, lambda s: bool(s.nodes) and s.stats is not None and any(
             r.name == "EMFS_Fuel" and r.count == 101 and r.values and r.timeout.level is Level.BAD
             and r.cycle_ms == 10 for r in s.messages))
     fuel = row(screen, "EMFS_Fuel")
@@ -169,10 +158,10 @@ def test_late_channel_final_stats_then_server_gone(fake: FakeRig) -> None:
         wait_subscribed(fake, source, 2)
         fake.log("/rig/stats", {"final": True, "cycles": 3000, "lateness_us": {"p99": 12.0}, "e2e_errors": {},
                                 "stopped_by": "duration"}, T0)
-        screen = wait_state(source, state, lambda s: s.stats is not None and s.stats.final)
+        screen = wait_screen(source, state, lambda s: s.stats is not None and s.stats.final)
         assert screen.status.text == "run ended: duration"
         fake.stop()
-        wait_state(source, state, lambda s: not source.running)
+        wait_screen(source, state, lambda s: not source.running)
     assert state.screen().status.text == "run ended: duration"
 
 
@@ -184,7 +173,7 @@ def test_server_gone_says_disconnected(fake: FakeRig) -> None:
         source.start()
         wait_subscribed(fake, source, 1)
         fake.stop()
-        screen = wait_state(source, state, lambda s: s.status.text == "disconnected")
+        screen = wait_screen(source, state, lambda s: s.status.text == "disconnected")
     assert screen.status.level is Level.BAD
 
 
@@ -204,7 +193,7 @@ def test_bad_dbc_and_garbage_are_survived(fake: FakeRig) -> None:
         fake.log("/rig/events", {"kind": 7, "text": None}, T0)
         fake.log("/rig/stats", {"cycles": "many", "lateness_us": [1]}, T0)
         fake.frame("EMFS_Fuel", 514, T0 + MS)
-        screen = wait_state(source, state, lambda s: any(r.name == "EMFS_Fuel" and r.count == 1 and r.values
+        screen = wait_screen(source, state, lambda s: any(r.name == "EMFS_Fuel" and r.count == 1 and r.values
                                                          for r in s.messages) and s.stats is not None
                             and any("agt1500_emfs.dbc" in e.text for e in s.events))
         assert source.running
@@ -239,9 +228,9 @@ def test_late_client_takes_the_statuses_from_rig_state(fake: FakeRig) -> None:
         wait_subscribed(fake, source, len(TOPICS))
         for k in range(20):
             fake.frame("EMFS_Fuel", 514, T0 + k * 10 * MS)
-        screen = wait_state(source, state, lambda s: any(r.name == "EMFS_Fuel" and r.e2e.text == "VALID"
+        screen = wait_screen(source, state, lambda s: any(r.name == "EMFS_Fuel" and r.e2e.text == "VALID"
                                                          for r in s.messages))
-        screen = wait_state(source, state, lambda s: any(r.name == "EMFS_Supply" and r.timeout.text == "TIMEOUT"
+        screen = wait_screen(source, state, lambda s: any(r.name == "EMFS_Supply" and r.timeout.text == "TIMEOUT"
                                                          for r in s.messages))
     assert "rig://state" in fake.asked
     assert [e.kind for e in screen.events][:2] == ["e2e_state", "timeout"]

@@ -11,7 +11,6 @@ is up well within them) and the monitor's snapshot comes ONCE_S after it opened 
 
 from __future__ import annotations
 
-import socket
 import subprocess
 import sys
 import time
@@ -31,23 +30,6 @@ SEND_S = 30.0
 ONCE_S = 45.0
 
 pytestmark = pytest.mark.socketcan
-
-
-def vcan0_missing() -> str | None:
-    try:
-        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
-    except (OSError, AttributeError) as exc:
-        return f"this kernel has no SocketCAN ({exc}); run tests/socketcan/run-in-vm"
-    if CHANNEL not in {name for _, name in socket.if_nameindex()}:
-        return f"no {CHANNEL} here; run tests/socketcan/run-in-vm"
-    return None
-
-
-@pytest.fixture(autouse=True)
-def _vcan0() -> None:
-    reason = vcan0_missing()
-    if reason is not None:
-        pytest.skip(reason)
 
 
 def test_monitor_once_on_vcan0() -> None:

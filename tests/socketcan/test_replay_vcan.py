@@ -12,7 +12,6 @@ from __future__ import annotations
 import json
 import os
 import shutil
-import socket
 import subprocess
 import sys
 import time
@@ -28,23 +27,6 @@ MARKER_ID = 0x7FE  # the tests' start/end markers (not an id of the log)
 TIMEOUT_S = 180.0  # a Python process under emulation: seconds of imports, then the replay
 
 pytestmark = pytest.mark.socketcan
-
-
-def vcan0_missing() -> str | None:
-    try:
-        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
-    except (OSError, AttributeError) as exc:
-        return f"this kernel has no SocketCAN ({exc}); run tests/socketcan/run-in-vm"
-    if CHANNEL not in {name for _, name in socket.if_nameindex()}:
-        return f"no {CHANNEL} here; run tests/socketcan/run-in-vm"
-    return None
-
-
-@pytest.fixture(autouse=True)
-def _vcan0() -> None:
-    reason = vcan0_missing()
-    if reason is not None:
-        pytest.skip(reason)
 
 
 def frames() -> list[can.Message]:
