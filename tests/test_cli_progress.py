@@ -281,3 +281,23 @@ def test_replay_position_and_error_tally() -> None:
     assert count == 20 and new.tolist() == list(range(12, 20))
     new, count = recorder.errors_since(17)
     assert new.tolist() == [17, 18, 19] and recorder.errors_since(20)[0].tolist() == []
+
+
+AGAINST_LINE = re.compile(r"rig replay against: ([\d.]+) / ([\d.]+) s  ([\d.]+)x real time  E2E errors \d+  timeouts \d+")
+
+
+def test_replay_against_the_models_shows_the_log_time_replayed() -> None:
+    """``rig replay LOG --against CONFIG`` (virtual time) on a terminal: log time replayed / the log's
+    length, the real-time factor, no lateness (there is none in virtual time); cleared before the
+    table; none with -q."""
+    argv = [sys.executable, "-m", "rig", "replay", "tests/data/emfs_fuel_bench.mcap", "--against", "configs/emfs_fuel.yaml",
+            "--limits", "tests/data/emfs_fuel.replay.yaml"]
+    code, text = on_a_tty(argv)
+    assert code == 0, text
+    lines = [(float(at), float(total)) for at, total, _ in AGAINST_LINE.findall(text)]
+    assert lines, text
+    assert all(total == 12.0 and 0 < at <= total for at, total in lines)  # the bench log is 12 s long
+    table = text.index("replay emfs_fuel_bench.mcap against emfs_fuel")
+    assert text[:table].endswith(CLEAR) and "rig replay against:" not in text[table:]
+    code, text = on_a_tty([*argv, "-q"])
+    assert code == 0 and "rig replay against:" not in text

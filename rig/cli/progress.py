@@ -78,19 +78,23 @@ class ProgressLine:
 class RunProgress(Sink):
     """``rig run``'s line: elapsed / duration of schedule time, real-time factor, lateness p99 (the
     last stats window, and the worst window so far), E2E errors and RX timeouts, e.g.
-    ``rig run: 12.0 / 60.0 s  1.00x real time  late p99 21 us (worst 48 us)  E2E errors 0  timeouts 0``.
+    ``rig run: 12.0 / 60.0 s  1.00x real time  late p99 21 us (worst 48 us)  E2E errors 0  timeouts 0``
+    (no lateness in virtual time). ``label``: the command it is for (``rig replay against``).
     Fed by the loop's ``/rig/stats`` windows (every ``log.stats_every_ms``)."""
 
-    def __init__(self, duration_s: float | None) -> None:
+    def __init__(self, duration_s: float | None, *, label: str = "rig run") -> None:
         self.duration_s = duration_s
+        self.label = label
         self.period_ns = 0
         self.window: Mapping[str, Any] | None = None
         self.window_wall_s = 0.0  # monotonic time the window arrived [s]
         self.worst_p99_us = 0.0
         self.started = time.monotonic()
+        self.virtual = False  # virtual time: no lateness to show
 
     def start(self, info: RunInfo) -> None:
         self.period_ns = info.period_ns
+        self.virtual = info.clock == "virtual"
         self.started = time.monotonic()
 
     def stats(self, log_ns: int, stats: Mapping[str, Any]) -> None:
@@ -110,8 +114,10 @@ class RunProgress(Sink):
         wall_s = self.window_wall_s - self.started  # wall time at the window
         total = f" / {self.duration_s:.1f}" if self.duration_s is not None and math.isfinite(self.duration_s) else ""
         rtf = f"{sim_s / wall_s:.2f}x real time" if wall_s > 0 else "-"
-        return (f"rig run: {sim_s:.1f}{total} s  {rtf}  late p99 {_us(float(w['lateness_us']['p99']))} "
-                f"(worst {_us(self.worst_p99_us)})  E2E errors {w.get('e2e_errors', 0)}  timeouts {w['timeouts']}")
+        late = "" if self.virtual else \
+            f"  late p99 {_us(float(w['lateness_us']['p99']))} (worst {_us(self.worst_p99_us)})"
+        return (f"{self.label}: {sim_s:.1f}{total} s  {rtf}{late}  E2E errors {w.get('e2e_errors', 0)}  "
+                f"timeouts {w['timeouts']}")
 
 
 class ExportProgress:

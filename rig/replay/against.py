@@ -51,12 +51,13 @@ import sys
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any, Final, TextIO
+from typing import TYPE_CHECKING, Any, Final, TextIO
 
 import numpy as np
 import yaml
 
 from rig.binding import REST_BUS, RunPlan, plan_run
+from rig.cli.progress import RunProgress
 from rig.clock import VirtualClock
 from rig.codec import CompiledMessage
 from rig.config import RigConfig, load_config
@@ -71,7 +72,10 @@ from rig.replay.limits import ReplayLimits, judge, load_limits
 from rig.sequence.records import CaseRecord, MeasurementRecord, StepRecord
 from rig.sequence.report import SeriesData
 from rig.sequence.verdict import Verdict, combine
-from rig.sinks import MemorySink
+from rig.sinks import MemorySink, Sink
+
+if TYPE_CHECKING:
+    from rig.cli.progress import RunProgress
 
 MODES: Final = ("against", "controller")
 PLANT_ROLE: Final = "plant"
@@ -342,9 +346,10 @@ def _duration_ns(table: FrameTable, recorded: Mapping[str, Series], period_ns: i
     return received_by_ns(max(ends, default=0), period_ns)
 
 
-def replay(spec: ReplaySpec) -> ReplayResult:
+def replay(spec: ReplaySpec, progress: RunProgress | None = None) -> ReplayResult:
     """Run the replay of ``spec`` (see the module docstring). Bad input raises one-line
-    :class:`RigError` subclasses before anything runs; a node failing mid-run raises RunError."""
+    :class:`RigError` subclasses before anything runs; a node failing mid-run raises RunError.
+    ``progress``: a progress line's sink, told the replay's length and fed the run's stats windows."""
     if spec.mode not in MODES:
         raise ConfigError(f'replay mode must be one of {", ".join(MODES)}, but got "{spec.mode}".')
     if spec.log_out is not None and spec.log_out.resolve() == Path(spec.log).resolve():
@@ -388,7 +393,11 @@ def replay(spec: ReplaySpec) -> ReplayResult:
     sink = MemorySink()
     index = outside_index(table, plan)
     feed = ReplayFeed(table, index)  # a frame logged at cycle k's instant is received at k + 1
-    with Rig(plan, clock=clock, feeds=[feed], sinks=[sink], log_path=spec.log_out) as rig:
+    sinks: list[Sink] = [sink]
+    if progress is not None:
+        progress.duration_s = until / 1e9
+        sinks.append(progress)
+    with Rig(plan, clock=clock, feeds=[feed], sinks=sinks, log_path=spec.log_out) as rig:
         result = rig.run(until_ns=until)
         stats = result.stats.summary()
         log_path = rig.log_path
@@ -511,7 +520,14 @@ def run_cli(args: argparse.Namespace) -> int:
     from rig.sequence.report import write_report
 
     spec = spec_from_args(args)
-    result = replay(spec)
+    if getattr(args, "quiet", False) or not sys.stdout.isatty():
+        result = replay(spec)
+    else:  # the virtual-time run's line: log time replayed / the log's length, real-time factor, ...
+        from rig.cli.progress import ProgressLine, RunProgress
+
+        progress = RunProgress(None, label=f"rig replay {spec.mode}")
+        with ProgressLine(sys.stdout, progress.render, name="rig-replay-progress"):
+            result = replay(spec, progress)
     print_result(result, sys.stdout, quiet=bool(getattr(args, "quiet", False)))
     if getattr(args, "junit", None):
         write_junit([result.case], args.junit, suite=f"rig replay {spec.mode}")
