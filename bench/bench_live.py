@@ -6,10 +6,11 @@ Two tables from one run:
 
 1. **Loop lateness** (the issue's goal: percentiles unchanged within noise at 1 kHz with the
    emfs_full rig). configs/emfs_full.yaml, both roles on its ``local:`` bus, the wall clock, 1 kHz,
-   the MCAP log written (as ``rig run`` does), for S seconds; each row in its own fresh process, once
+   the MCAP log written (as ``rig run`` does), with the realtime settings (SCHED_FIFO 50, locked
+   memory; the log's writer thread at 49; ``--normal``: normal scheduling), for S seconds; each row in its own fresh process, once
    per repeat, in an order rotated per repeat; the row with the median p99 is shown with the runs'
-   p99s beside it. Rows: ``no live stream``; ``live, no client`` (the server up, nobody subscribed);
-   ``live, 1 client`` (a client process subscribed to every channel, reading); ``live, 1 client +
+   p99s beside it. Rows: ``no live stream``; ``live: no client`` (the server up, nobody subscribed);
+   ``live: 1 client`` (a client process subscribed to every channel, reading); ``live: 1 client +
    1 stalled`` (one more that subscribes everything and reads nothing until the run is over, with a
    4 KiB socket buffer, so its outbox overflows). The clients are the protocol client of the tests
    (tests/foxglove_client.py), each its own process, connected and subscribed before the run starts.
@@ -19,11 +20,12 @@ Two tables from one run:
 2. **Sink cost per message on the loop thread** (goal <= 2 us): the records of 2 s of emfs_full
    (virtual time, kept by a MemorySink: frames, signals, node samples) given again to ``LiveSink``
    unwatched / watched by a reading client / watched by a reading and a stalled client, and to
-   ``McapSink`` (the log, for reference). ``paced``: at 1 kHz, each cycle's records back to back as the
-   loop gives them: the loop thread's CPU time per record (``time.thread_time_ns``: the cost to the
-   loop's thread), its wall time per record (with what other threads took the CPU from it meanwhile:
-   the SDK's, the clients'), the p99 of a cycle's wall time in the sink. ``back to back``: every record
-   of a kind at once (no pauses: the SDK's threads stay busy). Medians of ``--repeat`` passes.
+   ``McapSink`` (the log, for reference), at 1 kHz as the loop gives them: a cycle's records back to
+   back (``in the cycle``: the loop thread's CPU time per record, ``time.thread_time_ns``, and the
+   p99 of a cycle's time in the sink), then the sink's idle work before the next cycle (``idle
+   time``: the live stream's encoding and ``Channel.log``, which the loop does in its spare time).
+   ``back to back``: every record of a kind at once, no idle time between them (the live sink's
+   records then wait for close). Medians of ``--repeat`` passes.
 """
 
 from __future__ import annotations
@@ -48,7 +50,7 @@ if str(ROOT) not in sys.path:
 
 CONFIG = ROOT / "configs" / "emfs_full.yaml"
 CLIENT = ROOT / "tests" / "foxglove_client.py"
-ROWS = ("no live stream", "live, no client", "live, 1 client", "live, 1 client + 1 stalled")
+ROWS = ("no live stream", "live: no client", "live: 1 client", "live: 1 client + 1 stalled")
 COST_ROWS = ("McapSink (log)", "LiveSink, no client", "LiveSink, 1 client", "LiveSink, 1 client + 1 stalled")
 STALLED_RCVBUF = 4096
 
@@ -92,20 +94,22 @@ class Clients:
 
 
 # -- table 1: one lateness row, in its own process ----------------------------------------------------
-def run_lateness(row: str, seconds: float) -> dict[str, Any]:
+def run_lateness(row: str, seconds: float, realtime: bool = True, config: Path = CONFIG) -> dict[str, Any]:
     from rig.clock import VirtualClock, WallClock
     from rig.config import load_config
     from rig.live import LiveAddress, LiveSink
     from rig.loop import Rig
-    from rig.realtime import REALTIME_OFF
+    from rig.realtime import REALTIME_OFF, RealtimeSettings
 
-    with Rig(load_config(CONFIG), clock=VirtualClock(), log_path=False, realtime=REALTIME_OFF) as warm:
+    with Rig(load_config(config), clock=VirtualClock(), log_path=False, realtime=REALTIME_OFF) as warm:
         warm.run(200_000_000)  # numba's cached plant code loaded before the wall-clock run
-    modes = {"live, 1 client": ["read"], "live, 1 client + 1 stalled": ["read", "stall"]}.get(row, [])
+    modes = {"live: 1 client": ["read"], "live: 1 client + 1 stalled": ["read", "stall"]}.get(row, [])
     with tempfile.TemporaryDirectory(prefix="bench-live-") as tmp:
         live = LiveSink(LiveAddress("127.0.0.1", 0)) if row != "no live stream" else None
-        with Rig(load_config(CONFIG), clock=WallClock(), log_path=Path(tmp) / "b.mcap",
-                 sinks=[live] if live is not None else [], realtime=REALTIME_OFF) as rig:
+        with Rig(load_config(config), clock=WallClock(), log_path=Path(tmp) / "b.mcap",
+                 sinks=[live] if live is not None else [],
+                 realtime=RealtimeSettings() if realtime else REALTIME_OFF) as rig:
+            fifo = rig.realtime.fifo_priority is not None
             clients = Clients(live.url, modes, Path(tmp)) if live is not None and modes else None
             if clients is not None:
                 clients.wait_ready()
@@ -115,7 +119,7 @@ def run_lateness(row: str, seconds: float) -> dict[str, Any]:
     s = stats.summary()
     lat = s["lateness_us"]
     offered = [c.offered for c in report.clients] if report is not None else []
-    return {"cycles": s["cycles"], "p50": lat["p50"], "p99": lat["p99"], "p99.9": lat["p99.9"], "max": lat["max"],
+    return {"fifo": fifo, "cycles": s["cycles"], "p50": lat["p50"], "p99": lat["p99"], "p99.9": lat["p99.9"], "max": lat["max"],
             "late_per_10k": s["late_over_500us_per_10k"], "skipped": s.get("cycles_skipped", 0),
             "exec_p99": s["exec_us"]["p99"], "stopped_by": s["stopped_by"],
             "sent": report.messages if report is not None else 0,
@@ -172,15 +176,24 @@ def cycles_of(mem: Any) -> list[list[tuple[str, tuple[Any, ...]]]]:
 
 
 def time_paced(sink: Any, cycles: list[list[tuple[str, tuple[Any, ...]]]]) -> dict[str, float]:
-    """The records at 1 kHz, a cycle's records back to back as the loop gives them: the loop thread's
-    CPU time and wall time per record, and the p99 of a cycle's wall time in the sink [us]."""
+    """The records at 1 kHz as the loop gives them: a cycle's records back to back, then the sink's
+    idle work (``Sink.idle``, within the time left to the next cycle less the loop's margin). The
+    loop thread's CPU time per record in the cycle and in the idle work, and the p99 of a cycle's
+    wall time in the sink (in-cycle part) [us]."""
+    from rig.loop import IDLE_MARGIN_NS
+
     calls = {"frame": sink.frame, "signals": sink.signals, "node": sink.node}
+    idle = sink.idle
     perf, cpu = time.perf_counter_ns, time.thread_time_ns
-    wall_total = cpu_total = n = 0
+    cycle_cpu = idle_cpu = n = 0
     per_cycle: list[int] = []
     deadline = perf()
     for records in cycles:
-        deadline += 1_000_000
+        now = perf()
+        if deadline - now - IDLE_MARGIN_NS > 0:
+            c0 = cpu()
+            idle(deadline - now - IDLE_MARGIN_NS)
+            idle_cpu += cpu() - c0
         while perf() < deadline - 300_000:
             time.sleep(0.0002)
         while perf() < deadline:
@@ -188,13 +201,12 @@ def time_paced(sink: Any, cycles: list[list[tuple[str, tuple[Any, ...]]]]) -> di
         w0, c0 = perf(), cpu()
         for kind, args in records:
             calls[kind](*args)
-        w, c = perf() - w0, cpu() - c0
-        wall_total += w
-        cpu_total += c
+        per_cycle.append(perf() - w0)
+        cycle_cpu += cpu() - c0
         n += len(records)
-        per_cycle.append(w)
+        deadline += 1_000_000
     per_cycle.sort()
-    return {"paced_cpu": cpu_total / n, "paced_wall": wall_total / n,
+    return {"cycle_cpu": cycle_cpu / n, "idle_cpu": idle_cpu / n,
             "cycle_p99_us": per_cycle[int(len(per_cycle) * 0.99)] / 1000}
 
 
@@ -236,12 +248,14 @@ def run_cost(repeat: int) -> dict[str, dict[str, Any]]:
 
 
 # -- orchestration -----------------------------------------------------------------------------------
-def run_rows(rows: Sequence[str], seconds: float, repeat: int) -> dict[str, list[dict[str, Any]]]:
+def run_rows(rows: Sequence[str], seconds: float, repeat: int, realtime: bool = True,
+             config: Path = CONFIG) -> dict[str, list[dict[str, Any]]]:
     runs: dict[str, list[dict[str, Any]]] = {r: [] for r in rows}
     for rep in range(repeat):
         order = list(rows[rep % len(rows):]) + list(rows[:rep % len(rows)])
         for row in order:
-            argv = [sys.executable, str(Path(__file__).resolve()), "--child", row, "--seconds", repr(seconds)]
+            argv = [sys.executable, str(Path(__file__).resolve()), "--child", row, "--seconds", repr(seconds),
+                    "--config", str(config), *([] if realtime else ["--normal"])]
             p = subprocess.run(argv, cwd=ROOT, capture_output=True, text=True, timeout=seconds * 4 + 180, check=False)
             if p.returncode != 0:
                 tail = (p.stderr.strip().splitlines() or ["(no output)"])[-1]
@@ -270,7 +284,7 @@ def lateness_table(runs: dict[str, list[dict[str, Any]]]) -> list[dict[str, str]
         m = good[(len(good) - 1) // 2]
         clients = "; ".join(f"{mode}: offered {o}, received {r}, lost {o - r}"
                             for mode, o, r in zip(m["modes"], m["offered"], m["received"], strict=False))
-        out.append({"case": row, "cycles": str(m["cycles"]), "p50 us": _num(m["p50"]), "p99 us": _num(m["p99"]),
+        out.append({"case": row + ("" if m.get("fifo", True) else " (no FIFO)"), "cycles": str(m["cycles"]), "p50 us": _num(m["p50"]), "p99 us": _num(m["p99"]),
                     "p99.9 us": _num(m["p99.9"]), "max us": _num(m["max"]),
                     ">500us /10k": f"{m['late_per_10k']:.1f}", "skipped": str(m["skipped"]),
                     "exec p99 us": _num(m["exec_p99"]), "p99 of runs": " / ".join(_num(r["p99"]) for r in good),
@@ -284,9 +298,9 @@ def cost_table(cost: dict[str, dict[str, Any]]) -> list[dict[str, str]]:
     for row in COST_ROWS:
         c = cost[row]
         total = sum(c[k] * n[k] for k in ("frame", "signals", "node")) / sum(n.values())
-        rows.append({"sink": row, "paced: loop CPU ns/record": f"{c['paced_cpu']:.0f}",
-                     "paced: wall ns/record": f"{c['paced_wall']:.0f}",
-                     "paced: cycle p99 us": f"{c['cycle_p99_us']:.1f}",
+        rows.append({"sink": row, "in the cycle: CPU ns/record": f"{c['cycle_cpu']:.0f}",
+                     "in the cycle: p99 us/cycle": f"{c['cycle_p99_us']:.1f}",
+                     "idle time: CPU ns/record": f"{c['idle_cpu']:.0f}",
                      "back to back: frame ns": f"{c['frame']:.0f}", "signals ns": f"{c['signals']:.0f}",
                      "node ns": f"{c['node']:.0f}", "mean ns/record": f"{total:.0f}",
                      "clients received / sent": (" / ".join(str(x) for x in c["received"]) + f" of {c['sent']}")
@@ -320,18 +334,25 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--rows", help="comma-separated lateness rows (default: all)")
     ap.add_argument("--no-cost", action="store_true", help="skip the sink-cost table")
     ap.add_argument("--json", help="write the raw results here")
+    ap.add_argument("--normal", action="store_true",
+                    help="normal scheduling for the lateness runs (default: the realtime settings, as a "
+                         "bench rig runs: SCHED_FIFO, locked memory; on a shared guest normal scheduling "
+                         "varies by milliseconds from run to run)")
+    ap.add_argument("--config", type=Path, default=CONFIG,
+                    help="the rig config of the lateness runs (default configs/emfs_full.yaml)")
     ap.add_argument("--child", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.child:
-        print(json.dumps(run_lateness(args.child, args.seconds)))
+        print(json.dumps(run_lateness(args.child, args.seconds, realtime=not args.normal, config=args.config)))
         return 0
     rows = [r.strip() for r in args.rows.split(",")] if args.rows else list(ROWS)
     unknown = [r for r in rows if r not in ROWS]
     if unknown:
         ap.error(f"unknown rows {unknown}; rows: {', '.join(ROWS)}")
-    runs = run_rows(rows, args.seconds, args.repeat)
+    runs = run_rows(rows, args.seconds, args.repeat, realtime=not args.normal, config=args.config)
     cost = {} if args.no_cost else run_cost(args.repeat)
-    print(f"## Loop lateness, emfs_full at 1 kHz, wall clock, {args.seconds:g} s x {args.repeat} "
+    sched = "normal scheduling" if args.normal else "realtime (SCHED_FIFO 50)"
+    print(f"## Loop lateness, {args.config.stem} at 1 kHz, wall clock, {sched}, {args.seconds:g} s x {args.repeat} "
           f"(cpus {os.cpu_count()})\n")
     print(markdown(lateness_table(runs)))
     if cost:

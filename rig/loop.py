@@ -91,6 +91,9 @@ STALL_EVENT_NS = 20_000_000
 #: frames read per role and cycle at most (a classic CAN bus carries ~9 a millisecond at 1 Mbit/s):
 #: under a flood the rest wait for the next cycle (counted) and the loop keeps its schedule
 RX_FRAMES_PER_CYCLE = 256
+#: the time a wall-clock cycle keeps free of the sinks' idle work before its deadline [ns]: what one
+#: record of it may overrun by, and the clock's own wake-up
+IDLE_MARGIN_NS = 200_000
 
 class _Lazy:
     """``schedule[k]`` computed on demand."""
@@ -455,6 +458,8 @@ class Rig:
         self._s_node = [s.node for s in self.sinks]
         self._s_stats = [s.stats for s in self.sinks]
         self._s_event = [s.event for s in self.sinks]
+        # only the sinks that have work to do in the loop's idle time (Sink.idle overridden)
+        self._s_idle = [s.idle for s in self.sinks if type(s).idle is not Sink.idle]
 
     def add_sink(self, sink: Sink) -> None:
         """One more output sink (started now with :meth:`run_info`)."""
@@ -748,7 +753,8 @@ class Rig:
         skip_missed = not virtual and self.config.overrun == "skip"
         clock_now = clock.now_ns
         collect_in_slack = self._realtime.collect_in_slack if self._realtime is not None else None
-        read_now = skip_missed or collect_in_slack is not None
+        s_idle = self._s_idle
+        read_now = skip_missed or collect_in_slack is not None or (bool(s_idle) and not virtual)
         k = self._k
         try:
             while end_k is None or k < end_k:
@@ -764,6 +770,17 @@ class Rig:
                             deadline = t0 + k * period
                     if collect_in_slack is not None:
                         collect_in_slack(deadline - now)
+                if s_idle:  # the sinks' deferred work, in the time left before this cycle
+                    if virtual:
+                        for fi in s_idle:
+                            fi(None)
+                    else:
+                        if collect_in_slack is not None:
+                            now = clock_now()
+                        budget = deadline - now - IDLE_MARGIN_NS
+                        if budget > 0:
+                            for fi in s_idle:
+                                fi(budget)
                 woke = clock.sleep_until(deadline)
                 work_start = perf()  # execution time is always real CPU-bound time, whatever the clock
                 late = woke - deadline

@@ -2,8 +2,8 @@
 
 :class:`rig.loop.Rig` holds a list of sinks and calls, from the loop thread, :meth:`Sink.start` once
 (what the run is), then per record :meth:`Sink.frame`, :meth:`Sink.signals`, :meth:`Sink.node`,
-:meth:`Sink.stats`, :meth:`Sink.event`, then :meth:`Sink.end` with the final statistics and
-:meth:`Sink.close`. Every hook is a no-op on the base class, so a sink overrides only what it needs.
+:meth:`Sink.stats`, :meth:`Sink.event`, before each cycle :meth:`Sink.idle` with the time the loop
+has to spare, then :meth:`Sink.end` with the final statistics and :meth:`Sink.close`. Every hook is a no-op on the base class, so a sink overrides only what it needs.
 A sink must not block: the loop waits for it. Times are log times, integer ns since the Unix epoch
 (virtual time: the epoch of the run's start plus schedule time).
 
@@ -98,6 +98,13 @@ class Sink:
 
     def attachment(self, name: str, data: bytes, media_type: str) -> None:
         """A file that belongs to the run (e.g. the sequence it ran)."""
+
+    def idle(self, budget_ns: int | None) -> None:
+        """The loop has nothing to do for ``budget_ns`` [ns] (on the wall clock: until its next cycle,
+        less :data:`rig.loop.IDLE_MARGIN_NS`; ``None`` in virtual time: no deadline). Work that can
+        wait (the live stream's encoding and sending) is done here, in the loop's own thread, and
+        returns within the budget: no second thread competes with the loop for the GIL. Called
+        before every cycle, only for sinks that override it."""
 
     def end(self, log_ns: int, summary: Mapping[str, Any]) -> None:
         """The run is over: its final statistics (``stopped_by`` says why it ended)."""

@@ -233,8 +233,8 @@ def test_rig_test_streams_the_case_and_its_records(tmp_path: Path) -> None:
 
 
 def test_records_the_stream_cannot_take_are_dropped_and_counted() -> None:
-    """The loop never waits for the stream's thread: past ``max_pending`` waiting records it drops
-    them and counts them; the run goes on to its end and the report says how many."""
+    """The stream never holds the loop: past ``max_pending`` records waiting for the loop's idle
+    time, new ones are dropped and counted; the run goes on to its end and the report says how many."""
     from rig.clock import VirtualClock
     from rig.config import load_config
     from rig.live import LiveSink
@@ -242,7 +242,7 @@ def test_records_the_stream_cannot_take_are_dropped_and_counted() -> None:
 
     sink = LiveSink(LiveAddress("127.0.0.1", 0))
     with Rig(load_config(ROOT / "configs/emfs_full.yaml"), clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
-        sink.max_pending = 20
+        sink.max_pending = 3  # fewer than a cycle's records: some are dropped before the idle time comes
         client = Client.connect(sink.url)
         client.subscribe_all()
         while not any(ch.subscribers for ch in sink.server.channels.values()):  # type: ignore[union-attr]

@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 import re
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
@@ -41,6 +42,8 @@ DEFAULT_BACKLOG: Final = 4096
 #: notices from the SDK's log kept for the report
 NOTICES_KEPT: Final = 50
 ASSET_PREFIX: Final = "rig://"
+#: how long closing gives the SDK's threads to send the last messages to subscribed clients [s]
+FLUSH_S: Final = 0.3
 #: how long closing waits for the clients to close their connections [s]
 STOP_WAIT_S: Final = 2.0
 
@@ -74,7 +77,7 @@ class LiveReport:
     encode_errors: int
     clients: list[ClientReport] = field(default_factory=list)
     notices: list[str] = field(default_factory=list)
-    dropped: int = 0  # records the loop could not hand to the stream's thread (it had fallen behind)
+    dropped: int = 0  # records not kept: more than the loop's idle time could send was waiting
 
     def line(self) -> str:
         """One line for a run's summary."""
@@ -87,7 +90,7 @@ class LiveReport:
         if self.encode_errors:
             text += f"; {self.encode_errors} records not JSON-able, not sent"
         if self.dropped:
-            text += f"; {self.dropped} records dropped (the stream's thread fell behind)"
+            text += f"; {self.dropped} records dropped (more than the loop's idle time could send)"
         return text
 
 
@@ -274,6 +277,8 @@ class LiveServer:
         self._closed = True
         server, self._server = self._server, None
         if server is not None:
+            if any(ch.subscribers for ch in self.channels.values()):
+                time.sleep(FLUSH_S)  # the SDK's threads send what was logged last (the final stats)
             # the SDK's stop waits for every client to close; a stalled one holds it for most of a
             # minute: it gets STOP_WAIT_S (the readers' last messages go out meanwhile), then the run
             # goes on and the process's exit ends the connection

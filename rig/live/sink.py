@@ -1,19 +1,18 @@
-"""``LiveSink``: the run's records to the Foxglove live stream, handed over by the loop thread.
+"""``LiveSink``: the run's records to the Foxglove live stream, sent in the loop's idle time.
 
 The same topics, schemas and JSON bytes as the MCAP log (:mod:`rig.log.schemas`,
 :mod:`rig.log.payloads`), so a Foxglove layout made for a recorded run works live.
 
-The loop thread's share per record: a test of the channel's subscriber count (kept by the server's
-callbacks) and, when someone subscribed, one append to a deque. The stream's own thread
-(``rig-live``) takes them every :data:`SEND_PERIOD_S`, encodes them and hands the bytes to the SDK
-(``Channel.log``: queued per client, never waits). Handing over matters: on a small machine one
-``Channel.log`` that wakes the SDK's sending thread costs ~10 us (a futex wake-up, an IPI in a VM),
-which the loop would pay per message; and a Python thread holds the GIL, so on the wall clock the
-sender sleeps :data:`YIELD_S` after every :data:`YIELD_EVERY` records: the loop, waking from its
-sleep, never waits behind more than those few (``bench/bench_live.py`` measures both tables).
-At most :data:`MAX_PENDING` records wait; past that the loop drops them and counts them
-(``dropped``). A client that falls behind loses its own oldest messages in the SDK
-(:mod:`rig.live.server`).
+Per record the loop tests the channel's subscriber count (kept by the server's callbacks) and, when
+someone subscribed, appends the record to a deque: that is all the record costs inside a cycle.
+The encoding and the hand-over to the SDK (``Channel.log``: queued per client, never waits) happen
+in the loop's idle time (:meth:`LiveSink.idle`: before each cycle, within the time left to its
+deadline, in the loop's own thread). A thread of its own would compete with the loop for the GIL
+(the loop, waking, waits behind whatever it is encoding) and one ``Channel.log`` that wakes the
+SDK's sending thread costs ~10 us on a small VM (a futex wake-up): both showed up in the loop's
+lateness (``bench/bench_live.py``). At most :data:`MAX_PENDING` records wait; past that new ones
+are dropped and counted (``dropped``: the stream wanted more than the loop's spare time). A client
+that falls behind loses its own oldest messages in the SDK (:mod:`rig.live.server`).
 
 Channels: ``/can/rx``, ``/can/tx``, ``/rig/events``, ``/rig/stats``, ``/test/*``, one
 ``/signals/<Message>`` per message the run decodes (:attr:`rig.sinks.RunInfo.signals`) and one
@@ -24,10 +23,9 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Mapping
 from typing import Any, Final
 
 import can
@@ -56,18 +54,12 @@ from rig.log.schemas import (
     stats_schema,
     test_record_schema,
 )
-from rig.realtime import HelperThread
 from rig.sinks import RunInfo, Sink
 
 _NOT_JSON = (TypeError, ValueError, AttributeError, OverflowError)
 _FRAME, _OBJECT, _DUMPS = 0, 1, 2  # what a pending record needs: the frame encoder, its channel's, dumps
 _LOG = foxglove.Channel.log
-#: how often the sender thread takes what the loop handed over [s]
-SEND_PERIOD_S: Final = 0.005
-#: on the wall clock the sender sleeps YIELD_S [s] after every YIELD_EVERY records it sent
-YIELD_EVERY: Final = 16
-YIELD_S: Final = 0.00005
-#: records waiting for the sender at most; beyond, the loop drops them and counts them
+#: records waiting for the loop's idle time at most; beyond, new ones are dropped and counted
 MAX_PENDING: Final = 50_000
 #: event kinds whose latest per message rig://state serves: kind -> the status it tells
 _STATUS_KINDS = {"e2e_state": "e2e", "timeout": "timeout", "timeout_end": "timeout"}
@@ -101,13 +93,10 @@ class LiveSink(Sink):
         self._nodes: dict[str, tuple[LiveChannel, ObjectEncoder]] = {}
         self._tests: dict[str, LiveChannel] = {}
         self._status: dict[tuple[str, str, str], tuple[int, dict[str, Any]]] = {}
-        #: records handed from the loop to the sender thread (deque: append and popleft are atomic)
+        #: records of watched channels, sent in the loop's idle time (:meth:`idle`)
         self._pending: deque[tuple[Any, ...]] = deque()
         self.max_pending = MAX_PENDING
-        self.dropped = 0  # records the loop could not hand over: the sender thread had fallen behind
-        self._stop = threading.Event()
-        self._thread: threading.Thread | None = None
-        self._wall = True
+        self.dropped = 0  # records not kept: the loop's idle time had not sent what was waiting
 
     @property
     def url(self) -> str:
@@ -132,9 +121,6 @@ class LiveSink(Sink):
         for kind, (topic, title) in TEST_TOPICS.items():
             self._tests[kind] = server.channel(topic, title, test_record_schema(kind))
         server.start()  # every channel exists before the first client can connect
-        self._wall = info.clock == "wall"
-        self._thread = threading.Thread(target=self._send, name="rig-live", daemon=True)
-        self._thread.start()
 
     def _signal_out(self, message: str, values: Mapping[str, Any]) -> tuple[LiveChannel, ObjectEncoder]:
         assert self.server is not None
@@ -184,18 +170,15 @@ class LiveSink(Sink):
             else:
                 self.dropped += 1
 
-    # ------------------------------------------------------------------ the stream's thread
-    def _send(self) -> None:
-        """The sender thread: every SEND_PERIOD_S, what the loop handed over, encoded and logged."""
-        stop = self._stop
-        while not stop.wait(SEND_PERIOD_S):
-            self._drain(YIELD_EVERY if self._wall else 0)
-
-    def _drain(self, yield_every: int) -> None:
-        """Encode and log every pending record; on the wall clock the GIL is given back every
-        ``yield_every`` records (a real sleep: the loop never waits for more than a few records)."""
-        pending, frames, log = self._pending, self._frames, _LOG
-        n = 0
+    # ------------------------------------------------------------------ the loop's idle time
+    def idle(self, budget_ns: int | None) -> None:
+        """Encode and log what is waiting, until ``budget_ns`` [ns] is spent (None: everything)."""
+        pending = self._pending
+        if not pending:
+            return
+        perf = time.perf_counter_ns
+        end = None if budget_ns is None else perf() + budget_ns
+        frames, log = self._frames, _LOG
         while pending:
             ch, kind, log_ns, a, b, c = pending.popleft()
             try:
@@ -210,9 +193,8 @@ class LiveSink(Sink):
                 continue
             log(ch.channel, payload, log_time=log_ns)
             ch.logged += 1
-            n += 1
-            if yield_every and n % yield_every == 0:
-                time.sleep(YIELD_S)
+            if end is not None and perf() >= end:
+                return
 
     def _not_json(self) -> None:
         if self.server is not None:
@@ -259,17 +241,9 @@ class LiveSink(Sink):
             return None
         return dataclasses.replace(self.server.report(), dropped=self.dropped)
 
-    def threads(self) -> Sequence[HelperThread]:
-        t = self._thread
-        return (HelperThread("rig-live", t.native_id),) if t is not None and t.native_id is not None else ()
-
     def close(self) -> None:
-        """The rest of the records sent, then the server stopped (safe twice)."""
-        t, self._thread = self._thread, None
-        if t is not None:
-            self._stop.set()
-            t.join()
-            self._drain(0)
+        """What is still waiting sent, then the server stopped (unless shared); safe twice."""
+        self.idle(None)
         if self.server is not None and self._owns_server:
             self.server.close()
 
