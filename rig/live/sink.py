@@ -6,8 +6,9 @@ The same topics, schemas and JSON bytes as the MCAP log (:mod:`rig.log.schemas`,
 Per record the loop tests the channel's subscriber count (kept by the server's callbacks) and, when
 someone subscribed, appends the record to a deque: that is all the record costs inside a cycle.
 The encoding and the hand-over to the SDK (``Channel.log``: queued per client, never waits) happen
-in the loop's idle time (:meth:`LiveSink.idle`: before each cycle, within the time left to its
-deadline, in the loop's own thread). A thread of its own would compete with the loop for the GIL
+in the loop's idle time (:meth:`LiveSink.idle`: before a cycle, within the time left to its
+deadline, in the loop's own thread), in batches every :data:`SEND_EVERY_NS` (10 ms: a live view
+is 10 ms behind the run at most, Foxglove draws every 16 ms). A thread of its own would compete with the loop for the GIL
 (the loop, waking, waits behind whatever it is encoding) and one ``Channel.log`` that wakes the
 SDK's sending thread costs ~10 us on a small VM (a futex wake-up): both showed up in the loop's
 lateness (``bench/bench_live.py``). At most :data:`MAX_PENDING` records wait; past that new ones
@@ -59,6 +60,10 @@ from rig.sinks import RunInfo, Sink
 _NOT_JSON = (TypeError, ValueError, AttributeError, OverflowError)
 _FRAME, _OBJECT, _DUMPS = 0, 1, 2  # what a pending record needs: the frame encoder, its channel's, dumps
 _LOG = foxglove.Channel.log
+#: records wait for the loop's idle time until the oldest has waited this long [ns] ...
+SEND_EVERY_NS: Final = 10_000_000
+#: ... or this many wait
+SEND_BATCH: Final = 256
 #: records waiting for the loop's idle time at most; beyond, new ones are dropped and counted
 MAX_PENDING: Final = 50_000
 #: event kinds whose latest per message rig://state serves: kind -> the status it tells
@@ -97,6 +102,7 @@ class LiveSink(Sink):
         self._pending: deque[tuple[Any, ...]] = deque()
         self.max_pending = MAX_PENDING
         self.dropped = 0  # records not kept: the loop's idle time had not sent what was waiting
+        self._waiting_since: int | None = None  # perf_counter_ns when records began to wait
 
     @property
     def url(self) -> str:
@@ -172,13 +178,23 @@ class LiveSink(Sink):
 
     # ------------------------------------------------------------------ the loop's idle time
     def idle(self, budget_ns: int | None) -> None:
-        """Encode and log what is waiting, until ``budget_ns`` [ns] is spent (None: everything)."""
+        """Send what waits, in batches: once the oldest has waited :data:`SEND_EVERY_NS` or
+        :data:`SEND_BATCH` records wait, until ``budget_ns`` [ns] is spent (None: no deadline).
+        Batches matter: the first ``Channel.log`` after a pause wakes the SDK's sending thread (~25 us
+        of CPU in a VM, the next ones ~3 us): once per 10 ms, not once per cycle."""
         pending = self._pending
         if not pending:
             return
-        perf = time.perf_counter_ns
-        end = None if budget_ns is None else perf() + budget_ns
-        frames, log = self._frames, _LOG
+        now = time.perf_counter_ns()
+        if self._waiting_since is None:
+            self._waiting_since = now
+        if now - self._waiting_since < SEND_EVERY_NS and len(pending) < SEND_BATCH:
+            return
+        self._send(None if budget_ns is None else now + budget_ns)
+
+    def _send(self, end_ns: int | None) -> None:
+        """Encode and log the waiting records until ``perf_counter_ns()`` reaches ``end_ns`` (None: all)."""
+        pending, frames, log, perf = self._pending, self._frames, _LOG, time.perf_counter_ns
         while pending:
             ch, kind, log_ns, a, b, c = pending.popleft()
             try:
@@ -193,8 +209,9 @@ class LiveSink(Sink):
                 continue
             log(ch.channel, payload, log_time=log_ns)
             ch.logged += 1
-            if end is not None and perf() >= end:
+            if end_ns is not None and perf() >= end_ns:
                 return
+        self._waiting_since = None
 
     def _not_json(self) -> None:
         if self.server is not None:
@@ -243,7 +260,7 @@ class LiveSink(Sink):
 
     def close(self) -> None:
         """What is still waiting sent, then the server stopped (unless shared); safe twice."""
-        self.idle(None)
+        self._send(None)
         if self.server is not None and self._owns_server:
             self.server.close()
 
