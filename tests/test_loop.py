@@ -284,3 +284,44 @@ def test_composite_model_overrides_name_the_config_key(tmp_path: Path) -> None:
     with pytest.raises(ConfigError) as err:
         Rig(parse_config(doc, ROOT / "configs" / "emfs_full.yaml"), clock=VirtualClock(), log_path=False).close()
     assert str(err.value).startswith(f'{cfg.path}: nodes.emfs.params: parameter "fule.backup_flow_pph" names no component')
+
+
+def test_sinks_idle_gets_the_time_left_before_each_cycle() -> None:
+    """``Sink.idle``: on the wall clock, before each cycle, the time left to its deadline less
+    IDLE_MARGIN_NS (never more than a period); in virtual time None; a sink that does not override it
+    is never called for it."""
+    import time
+
+    from rig.clock import WallClock
+    from rig.loop import IDLE_MARGIN_NS
+    from rig.sinks import Sink
+
+    class Idle(Sink):
+        def __init__(self) -> None:
+            self.budgets: list[int | None] = []
+            self.spent_ns = 0
+
+        def idle(self, budget_ns: int | None) -> None:
+            self.budgets.append(budget_ns)
+            if budget_ns is not None:  # uses half of it, as deferred work would
+                t0 = time.perf_counter_ns()
+                while time.perf_counter_ns() - t0 < budget_ns // 2:
+                    pass
+                self.spent_ns += time.perf_counter_ns() - t0
+
+    class Plain(Sink):
+        idled = False
+
+    config = load_config(Path(__file__).parents[1] / "configs/emfs_fuel.yaml")
+    virtual, plain = Idle(), Plain()
+    with Rig(config, clock=VirtualClock(), log_path=False, sinks=[virtual, plain]) as rig:
+        rig.run(100_000_000)
+    assert virtual.budgets == [None] * 100
+    assert "idle" not in type(plain).__dict__  # the base's no-op, not bound by the loop
+    wall = Idle()
+    with Rig(config, clock=WallClock(), log_path=False, sinks=[wall]) as rig:
+        result = rig.run(200_000_000)
+    period = config.period_ns
+    assert 0 < len(wall.budgets) <= 200  # the cycles whose slack was more than the margin
+    assert all(b is not None and 0 < b <= period - IDLE_MARGIN_NS + 1 for b in wall.budgets)
+    assert result.stats.cycles == 200 and wall.spent_ns > 0
