@@ -777,10 +777,10 @@ class Rig:
                     else:
                         if collect_in_slack is not None:
                             now = clock_now()
-                        budget = deadline - now - IDLE_MARGIN_NS
-                        if budget > 0:
+                        idle_ns = deadline - now - IDLE_MARGIN_NS
+                        if idle_ns > 0:
                             for fi in s_idle:
-                                fi(budget)
+                                fi(idle_ns)
                 woke = clock.sleep_until(deadline)
                 work_start = perf()  # execution time is always real CPU-bound time, whatever the clock
                 late = woke - deadline

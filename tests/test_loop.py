@@ -325,3 +325,5 @@ def test_sinks_idle_gets_the_time_left_before_each_cycle() -> None:
     assert 0 < len(wall.budgets) <= 200  # the cycles whose slack was more than the margin
     assert all(b is not None and 0 < b <= period - IDLE_MARGIN_NS + 1 for b in wall.budgets)
     assert result.stats.cycles == 200 and wall.spent_ns > 0
+    # the loop's own bookkeeping untouched: every frame received and used, as without the sink
+    assert result.stats.frames_bad == 0 and result.stats.frames_in > 0 and result.stats.timeouts == 0
