@@ -5,12 +5,14 @@ the sender going silent makes it TIMEOUT.
 Run with ``tests/socketcan/run-in-vm -q -k monitor`` (a VM with a real kernel where this one has no
 vcan; see tests/socketcan/README.md); it skips where there is no vcan0. The monitor is another
 process; the test sends with python-can's socketcan interface. No timing assertions: under TCG
-emulation a Python process needs seconds to start, so the test sends for SEND_S seconds (the monitor
-is up well within them) and the monitor's snapshot comes ONCE_S after it opened the bus.
+emulation a Python process needs seconds to start, so the test waits until the monitor has its CAN
+socket, sends for SEND_S seconds, and the monitor's snapshot comes ONCE_S after it opened the bus.
 """
 
 from __future__ import annotations
 
+import contextlib
+import os
 import subprocess
 import sys
 import time
@@ -26,10 +28,24 @@ from rig.e2e import E2ETransmitter, e2e_spec
 ROOT = Path(__file__).resolve().parents[2]
 DBC = ROOT / "dbc" / "agt1500_emfs.dbc"
 CHANNEL = "vcan0"
-SEND_S = 30.0
-ONCE_S = 45.0
+SEND_S = 3.0  # sending from the moment the monitor has its CAN socket
+ONCE_S = 6.0  # the monitor's snapshot, after it opened the bus: the sender silent for 3 s by then
 
 pytestmark = pytest.mark.socketcan
+
+
+def wait_for_socket(pid: int, timeout_s: float = 180.0) -> None:
+    """Until process ``pid`` has a socket open (its CAN bus: the monitor opens no other before it),
+    however long its imports take under emulation."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        with contextlib.suppress(OSError):
+            for fd in os.listdir(f"/proc/{pid}/fd"):
+                with contextlib.suppress(OSError):
+                    if os.readlink(f"/proc/{pid}/fd/{fd}").startswith("socket:"):
+                        return
+        time.sleep(0.05)
+    raise AssertionError(f"rig monitor (pid {pid}) opened no socket in {timeout_s:g} s")
 
 
 def test_monitor_once_on_vcan0() -> None:
@@ -41,6 +57,7 @@ def test_monitor_once_on_vcan0() -> None:
                                 "--dbc", str(DBC), "--once", str(ONCE_S)], cwd=ROOT, stdout=subprocess.PIPE,
                                stderr=subprocess.PIPE, text=True)
     try:
+        wait_for_socket(monitor.pid)
         with can.Bus(interface="socketcan", channel=CHANNEL) as bus:
             start = time.monotonic()
             k = 0
