@@ -145,36 +145,29 @@ class LiveSink(Sink):
     def frame(self, log_ns: int, direction: str, frame: can.Message, channel: str, message: str) -> None:
         ch = self._tx if direction == "tx" else self._rx
         if ch.subscribers:
-            pending = self._pending
-            if len(pending) < self.max_pending:
-                pending.append((ch, _FRAME, log_ns, frame, channel, message))
-            else:
-                self.dropped += 1
+            self._put((ch, _FRAME, log_ns, frame, channel, message))
 
     def signals(self, log_ns: int, message: str, values: Mapping[str, float | int | str]) -> None:
         ch, encode = self._signals.get(message) or self._signal_out(message, values)
         if ch.subscribers:
-            pending = self._pending
-            if len(pending) < self.max_pending:
-                pending.append((ch, _OBJECT, log_ns, encode, values, None))
-            else:
-                self.dropped += 1
+            self._put((ch, _OBJECT, log_ns, encode, values, None))
 
     def node(self, log_ns: int, node: str, values: Mapping[str, float | int | str | bool]) -> None:
         ch, encode = self._nodes.get(node) or self._node_out(node, values)
         if ch.subscribers:
-            pending = self._pending
-            if len(pending) < self.max_pending:
-                pending.append((ch, _OBJECT, log_ns, encode, values, None))
-            else:
-                self.dropped += 1
+            self._put((ch, _OBJECT, log_ns, encode, values, None))
 
     def _record(self, ch: LiveChannel, log_ns: int, record: Mapping[str, Any]) -> None:
         if ch.subscribers:
-            if len(self._pending) < self.max_pending:
-                self._pending.append((ch, _DUMPS, log_ns, record, None, None))
-            else:
-                self.dropped += 1
+            self._put((ch, _DUMPS, log_ns, record, None, None))
+
+    def _put(self, item: tuple[Any, ...]) -> None:
+        """One record of a watched channel for the idle time; dropped and counted past MAX_PENDING."""
+        pending = self._pending
+        if len(pending) < self.max_pending:
+            pending.append(item)
+        else:
+            self.dropped += 1
 
     # ------------------------------------------------------------------ the loop's idle time
     def idle(self, budget_ns: int | None) -> None:
