@@ -256,3 +256,28 @@ def test_records_the_stream_cannot_take_are_dropped_and_counted() -> None:
     assert report is not None and report.dropped > 0
     assert f"{report.dropped} records dropped" in report.line()
     assert report.messages > 0 and len(client.received) <= report.messages
+
+
+def test_live_wait_gives_a_client_the_whole_virtual_run(tmp_path: Path) -> None:
+    """``--live-wait``: a virtual-time run waits for the first subscriber, so a client that connects
+    after the server came up gets the run from its first cycle: every signal message of the log."""
+    log = tmp_path / "run.mcap"
+    rig = RunningRig("configs/emfs_fuel.yaml", "--log", str(log), "--live", "127.0.0.1:0", "--live-wait", "60",
+                     "--live-backlog", "1000000")  # a client slower than the virtual run loses nothing
+    client = Client.connect(rig.url)
+    client.subscribe_all()
+    client.read_until_closed()
+    code, out, err = rig.finish()
+    assert code == 0, out + err
+    assert "live: waiting up to 60 s for a client" in out and "no client after" not in out
+    _, logged = mcap_messages(log)
+    fuel_logged = {m for m in logged if m[0] == "/signals/EMFS_Fuel"}
+    fuel_got = {(r.topic, r.log_time_ns, r.payload) for r in client.received if r.topic == "/signals/EMFS_Fuel"}
+    assert len(fuel_logged) == 3000 and fuel_got == fuel_logged  # 30 s at 100 Hz, all of it
+
+
+def test_live_wait_without_a_client_runs_after_the_wait(tmp_path: Path) -> None:
+    r = subprocess.run([*RIG, "run", "configs/emfs_fuel.yaml", "--no-log", "--live", "127.0.0.1:0", "--live-wait",
+                        "0.5", "-q"], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert "live: no client after 0.5 s; running" in r.stdout

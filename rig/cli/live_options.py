@@ -11,16 +11,22 @@ from rig.live.address import DEFAULT_HOST, DEFAULT_PORT, LiveAddress, parse_addr
 DEFAULT_LIVE: Final = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
 DEFAULT_BACKLOG: Final = 4096
 MAX_BACKLOG: Final = 1_000_000
+MAX_WAIT_S: Final = 86_400.0
 
 
-def add_live_arguments(parser: argparse.ArgumentParser, what: str) -> None:
-    """The options, in a group of their own; ``what`` is what is streamed ("the run", "each case")."""
+def add_live_arguments(parser: argparse.ArgumentParser, what: str, *, wait: bool = False) -> None:
+    """The options, in a group of their own; ``what`` is what is streamed ("the run", "each case");
+    ``wait``: with ``--live-wait`` (``rig run``)."""
     lv = parser.add_argument_group("live stream", f"watch {what} while it runs: Foxglove (Open connection -> "
                                    "Foxglove WebSocket) or rig monitor --live")
     lv.add_argument("--live", nargs="?", const="", metavar="[HOST:]PORT",
                     help="serve the channels of the MCAP log on a Foxglove WebSocket, default "
                          f"{DEFAULT_LIVE}; a host other than loopback must be named (e.g. 0.0.0.0:8765): "
                          "the stream has no authentication")
+    if wait:
+        lv.add_argument("--live-wait", type=float, metavar="S",
+                        help="before the first cycle, wait up to S seconds for a client to subscribe (a "
+                             "virtual-time run is over before Foxglove has connected)")
     lv.add_argument("--live-backlog", type=int, default=DEFAULT_BACKLOG, metavar="N",
                     help="messages kept per client before a client that falls behind loses its oldest "
                          f"(default {DEFAULT_BACKLOG})")
@@ -33,6 +39,9 @@ def live_address(args: argparse.Namespace) -> LiveAddress | None:
     if not 1 <= args.live_backlog <= MAX_BACKLOG:
         raise ConfigError(f"--live-backlog: expected a number of messages in 1..{MAX_BACKLOG}, "
                           f"but got {args.live_backlog}.")
+    wait = getattr(args, "live_wait", None)
+    if wait is not None and not 0 < wait <= MAX_WAIT_S:
+        raise ConfigError(f"--live-wait: expected seconds greater than 0 and at most {MAX_WAIT_S:g}, but got {wait}.")
     return parse_address(args.live or DEFAULT_LIVE)
 
 

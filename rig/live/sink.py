@@ -245,6 +245,19 @@ class LiveSink(Sink):
         if self.server is not None:
             self._record(self._stats, log_ns, {"final": True, **summary})
 
+    def wait_for_client(self, timeout_s: float, *, poll_s: float = 0.05) -> bool:
+        """Block until a client subscribed a channel or ``timeout_s`` [s] passed (True: one did).
+        For before the run: the SDK's threads take the subscription meanwhile."""
+        deadline = time.monotonic() + timeout_s
+        while self.server is not None:
+            if any(ch.subscribers for ch in self.server.channels.values()):
+                return True
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            time.sleep(min(poll_s, left))
+        return False
+
     def report(self) -> LiveReport | None:
         """What the stream sent, and to whom (None before :meth:`start`)."""
         if self.server is None:
