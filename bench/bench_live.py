@@ -66,7 +66,8 @@ class Clients:
         self.procs = [
             subprocess.Popen([sys.executable, str(CLIENT), url, "--mode", mode, "--out", str(out),
                               *(["--rcvbuf", str(STALLED_RCVBUF)] if mode == "stall" else [])],
-                             cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+                             cwd=ROOT, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.PIPE, text=True)
             for mode, out in zip(modes, self.outs, strict=True)
         ]
 
@@ -79,8 +80,9 @@ class Clients:
         time.sleep(0.3)  # the subscriptions reach the server
 
     def finish(self) -> list[dict[str, Any]]:
-        for o in self.outs:  # the stalled clients read what reached them, then end
-            Path(f"{o}.ready").unlink(missing_ok=True)
+        for p in self.procs:  # the stalled clients read what reached them, then end
+            if p.stdin is not None:
+                p.stdin.close()
         results = []
         for mode, p, o in zip(self.modes, self.procs, self.outs, strict=True):
             try:

@@ -11,7 +11,8 @@ ok, uint32 LE error length, error text, data). The spec names the subprotocol
 Foxglove app does.
 
 Used by the live-stream tests (in the test process) and by ``bench/bench_live.py`` as a separate
-process: ``python tests/foxglove_client.py URL --mode read|stall --out RESULT.json``.
+process: ``python tests/foxglove_client.py URL --mode read|stall --out RESULT.json`` (it writes
+``RESULT.json.ready`` once subscribed; a stalled client reads nothing until its stdin is closed).
 """
 
 from __future__ import annotations
@@ -65,23 +66,16 @@ class Client:
 
     @classmethod
     def connect(cls, url: str, *, timeout_s: float = 20.0, rcvbuf: int | None = None) -> Client:
-        """Connect (retrying while the server is not up yet), read serverInfo and the first advertise."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            try:
-                sock = None
-                if rcvbuf is not None:  # a small receive buffer: a stalled client fills up soon
-                    host, port = url.removeprefix("ws://").rsplit(":", 1)
-                    sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-                    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
-                    sock.connect((host, int(port)))
-                ws = connect(url, subprotocols=SUBPROTOCOLS, sock=sock, max_size=None, open_timeout=5)
-                ws.__enter__()  # the connection as a context (closed by close())
-                break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise
-                time.sleep(0.05)
+        """Connect to a listening server (its URL is printed once it listens), read serverInfo and the
+        first advertise."""
+        sock = None
+        if rcvbuf is not None:  # a small receive buffer: a stalled client fills up soon
+            host, port = url.removeprefix("ws://").rsplit(":", 1)
+            sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+            sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)  # before connect: the window
+            sock.connect((host, int(port)))
+        ws = connect(url, subprotocols=SUBPROTOCOLS, sock=sock, max_size=None, open_timeout=timeout_s)
+        ws.__enter__()  # the connection as a context (closed by close())
         info = json.loads(ws.recv(timeout=5))
         assert info["op"] == "serverInfo", info
         client = cls(ws, info)
@@ -153,15 +147,8 @@ def main() -> int:
     client.subscribe_all()
     with open(args.out + ".ready", "w"):
         pass
-    if args.mode == "stall":  # read nothing until the server goes away, then take what arrived
-        while True:
-            time.sleep(0.2)
-            try:
-                client.ws.ping()  # only detects the end of the run: its pong waits behind the data
-            except ConnectionClosed:
-                break
-            if not _server_alive(args.out):
-                break
+    if args.mode == "stall":  # read nothing until the bench closes our stdin (the run is over)
+        sys.stdin.read()
     client.read_until_closed()
     per_topic: dict[str, int] = {}
     for r in client.received:
@@ -169,13 +156,6 @@ def main() -> int:
     with open(args.out, "w") as f:
         json.dump({"received": len(client.received), "per_topic": per_topic, "closed": client.closed}, f)
     return 0
-
-
-def _server_alive(out: str) -> bool:
-    """The bench removes ``OUT.ready`` when the run is over."""
-    import os
-
-    return os.path.exists(out + ".ready")
 
 
 if __name__ == "__main__":

@@ -17,6 +17,6 @@ def wait_screen(source: Source, state: MonitorState, until: Callable[[Screen], b
         screen = state.screen()
         if until(screen):
             return screen
-        if time.monotonic() > deadline:
+        left = deadline - time.monotonic()
+        if left <= 0 or not source.updates.wait(left):  # blocks until the source queues more
             raise AssertionError(f"never reached; screen: {screen}")
-        time.sleep(0.01)

@@ -25,7 +25,6 @@ import logging
 import re
 import threading
 import time
-from collections import deque
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final
@@ -39,8 +38,6 @@ from rig.log.schemas import MESSAGE_ENCODING, SCHEMA_ENCODING, schema_bytes
 
 #: messages the SDK keeps per client before it drops that client's oldest ones
 DEFAULT_BACKLOG: Final = 4096
-#: notices from the SDK's log kept for the report
-NOTICES_KEPT: Final = 50
 ASSET_PREFIX: Final = "rig://"
 #: how long closing gives the SDK's threads to send the last messages to subscribed clients [s]
 FLUSH_S: Final = 0.3
@@ -48,7 +45,6 @@ FLUSH_S: Final = 0.3
 STOP_WAIT_S: Final = 2.0
 
 _REGISTERED = re.compile(r"Registered client (\S+)")
-_UNREGISTERED = re.compile(r"Unregistered client (\S+)")
 _OUTBOX_FULL = re.compile(r"outbox for client (\S+) full")
 
 
@@ -76,7 +72,6 @@ class LiveReport:
     outbox_full: int  # the SDK's "outbox for client ... full" notices (throttled: at most every 30 s)
     encode_errors: int
     clients: list[ClientReport] = field(default_factory=list)
-    notices: list[str] = field(default_factory=list)
     dropped: int = 0  # records not kept: more than the loop's idle time could send was waiting
 
     def line(self) -> str:
@@ -109,15 +104,14 @@ class LiveChannel:
 
 
 class _Notices(logging.Handler):
-    """The SDK's log lines (it logs through Python's ``logging``, logger ``foxglove.*``), counted and
-    kept instead of printed over the run's output."""
+    """The SDK's log lines (it logs through Python's ``logging``, logger ``foxglove.*``): the client
+    registrations and full outboxes counted, nothing printed over the run's output."""
 
     def __init__(self) -> None:
         super().__init__(logging.INFO)
         self.lock_ = threading.Lock()
         self.registered = 0
         self.outbox_full = 0
-        self.kept: deque[str] = deque(maxlen=NOTICES_KEPT)
 
     def emit(self, record: logging.LogRecord) -> None:
         try:
@@ -129,9 +123,6 @@ class _Notices(logging.Handler):
                 self.registered += 1
             elif _OUTBOX_FULL.search(text):
                 self.outbox_full += 1
-            elif _UNREGISTERED.search(text) is None and record.levelno < logging.WARNING:
-                return
-            self.kept.append(f"{record.levelname.lower()}: {text}")
 
 
 class _Listener(ServerListener):
@@ -266,8 +257,9 @@ class LiveServer:
                 clients.append(ClientReport(cid, c.subscribed, c.subscriptions, c.offered + open_))
         n = self._notices
         with n.lock_:
-            registered, full, notices = n.registered, n.outbox_full, list(n.kept)
-        return LiveReport(self.url, sum(c.logged for c in self.channels.values()), registered, full, self.encode_errors, clients, notices)
+            registered, full = n.registered, n.outbox_full
+        return LiveReport(self.url, sum(c.logged for c in self.channels.values()), registered, full,
+                          self.encode_errors, clients)
 
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:

@@ -217,7 +217,7 @@ class UpdateQueue:
     maxlen: int = QUEUE_MAX
     dropped: int = 0
     _items: deque[Update] = field(default_factory=deque, repr=False)
-    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    _lock: threading.Condition = field(default_factory=threading.Condition, repr=False)
 
     def put(self, update: Update) -> None:
         """Append one update."""
@@ -233,6 +233,12 @@ class UpdateQueue:
                 for _ in range(excess):
                     items.popleft()
                 self.dropped += excess
+            self._lock.notify_all()
+
+    def wait(self, timeout_s: float) -> bool:
+        """Block until an update is queued or ``timeout_s`` [s] passed; True if one is there."""
+        with self._lock:
+            return self._lock.wait_for(lambda: bool(self._items), timeout_s)
 
     def drain(self, max_items: int) -> list[Update]:
         """Up to ``max_items`` updates, oldest first (``[]`` when empty)."""
