@@ -29,26 +29,47 @@ RIG = [sys.executable, "-m", "rig"]
 
 
 class RunningRig:
-    """``rig run ... --live 127.0.0.1:0`` as a process; its URL from its output."""
+    """``rig run ... --live 127.0.0.1:0`` (or another ``rig`` command) as a process; its URL from its
+    output. Its output is read by threads from the start to the end: ``communicate`` after a partial
+    read would lose the lines the text wrapper had already buffered."""
 
-    def __init__(self, *args: str) -> None:
-        self.proc = subprocess.Popen([*RIG, "run", *args], cwd=ROOT, stdout=subprocess.PIPE,
+    def __init__(self, *args: str, command: str = "run") -> None:
+        self.proc = subprocess.Popen([*RIG, command, *args], cwd=ROOT, stdout=subprocess.PIPE,
                                      stderr=subprocess.PIPE, text=True)
+        self.out: list[str] = []
+        self.err: list[str] = []
+        self._has_url = threading.Event()
+        self.url = ""
+        self._readers = [threading.Thread(target=self._read_out, daemon=True),
+                         threading.Thread(target=self._read_err, daemon=True)]
+        for t in self._readers:
+            t.start()
+        self._has_url.wait(120)
+        if not self.url:
+            self.proc.wait(30)
+            for t in self._readers:
+                t.join(10)
+            pytest.fail(f"no live line: {''.join(self.out)} {''.join(self.err)}")
+
+    def _read_out(self) -> None:
         assert self.proc.stdout is not None
-        self.head: list[str] = []
         for line in self.proc.stdout:
-            self.head.append(line)
+            self.out.append(line)
             m = re.search(r"live: (ws://\S+)", line)
-            if m:
+            if m and not self.url:
                 self.url = m.group(1)
-                break
-        else:
-            self.proc.wait()
-            pytest.fail(f"no live line: {''.join(self.head)} {self.proc.stderr.read() if self.proc.stderr else ''}")
+                self._has_url.set()
+        self._has_url.set()  # the process ended without one
+
+    def _read_err(self) -> None:
+        assert self.proc.stderr is not None
+        self.err.extend(self.proc.stderr)
 
     def finish(self, timeout: float = 120) -> tuple[int, str, str]:
-        out, err = self.proc.communicate(timeout=timeout)
-        return self.proc.returncode, "".join(self.head) + out, err
+        code = self.proc.wait(timeout)
+        for t in self._readers:
+            t.join(timeout)
+        return code, "".join(self.out), "".join(self.err)
 
 
 def mcap_messages(path: Path) -> tuple[dict[str, tuple[str, str]], set[tuple[str, int, bytes]]]:
@@ -203,23 +224,13 @@ def test_bad_live_options_exit_1() -> None:
 def test_rig_test_streams_the_case_and_its_records(tmp_path: Path) -> None:
     """``rig test --live``: one server for the cases; the client gets the case's signals and its test
     records (steps, measurements, the case), each as the case's MCAP log holds it."""
-    proc = subprocess.Popen([*RIG, "test", "sequences/emfs_fuel/feedback_loss.seq.yaml", "--clock", "wall",
-                             "--log-dir", str(tmp_path), "--live", "127.0.0.1:0"], cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert proc.stdout is not None
-    head = []
-    for line in proc.stdout:
-        head.append(line)
-        m = re.search(r"live: (ws://\S+)", line)
-        if m:
-            break
-    else:
-        pytest.fail("".join(head))
-    client = Client.connect(m.group(1))
+    rig = RunningRig("sequences/emfs_fuel/feedback_loss.seq.yaml", "--clock", "wall", "--log-dir", str(tmp_path),
+                     "--live", "127.0.0.1:0", command="test")
+    client = Client.connect(rig.url)
     client.subscribe_all()
     client.read_until_closed()
-    out, err = proc.communicate(timeout=120)
-    assert proc.returncode == 0, "".join(head) + out + err
+    code, out, err = rig.finish()
+    assert code == 0, out + err
     assert "1 client(s)" in out
     logs = list(tmp_path.glob("*.mcap"))
     assert len(logs) == 1
@@ -269,7 +280,7 @@ def test_live_wait_gives_a_client_the_whole_virtual_run(tmp_path: Path) -> None:
     client.read_until_closed()
     code, out, err = rig.finish()
     assert code == 0, out + err
-    assert "live: waiting up to 60 s for a client" in out and "no client after" not in out
+    assert "live: waiting up to 60 s for a client" in out and "no client after" not in out, out
     _, logged = mcap_messages(log)
     fuel_logged = {m for m in logged if m[0] == "/signals/EMFS_Fuel"}
     fuel_got = {(r.topic, r.log_time_ns, r.payload) for r in client.received if r.topic == "/signals/EMFS_Fuel"}
