@@ -349,27 +349,37 @@ class TtyText(io.StringIO):
 
 
 def runs_in(clock: str, seconds: float) -> Behaviour:
-    """A case that tells its sinks its clock, finishes a step, then takes ``seconds`` of wall time."""
+    """A case that tells its sinks its clock, finishes a step and 12 s of 1 ms cycles, then takes
+    ``seconds`` of wall time."""
     def run(plan: FakePlan, options: Mapping[str, Any]) -> FakeResult:
         for sink in options["sinks"]:
-            sink.start(types.SimpleNamespace(clock=clock))
+            sink.start(types.SimpleNamespace(clock=clock, period_ns=1_000_000))
             sink.test_record(0, "step", {"case": plan.id})
+            sink.stats(0, {"cycles": 12_000})
         time.sleep(seconds)
         return FakeResult(record(plan.id, Verdict.PASS), None, {})
     return run
 
 
-def test_progress_line_on_a_tty_in_wall_time_only(
+def test_progress_line_on_a_tty_in_wall_and_long_virtual_time(
         fake: Callable[..., FakeFile], monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
-    two_cases(fake, runs_in("wall", 0.7), runs_in("virtual", 0.7))
+    """Wall time: elapsed and steps. Virtual time: the schedule time reached too, from half a second
+    of wall time on (a quick virtual case shows no line)."""
+    two_cases(fake, runs_in("wall", 0.7), runs_in("virtual", 0.9))
     err = TtyText()
     monkeypatch.setattr(sys, "stderr", err)
     assert main(["test", "fuel.seq.yaml"]) == 0
     text = err.getvalue()
     assert re.search(r"\r\x1b\[Krig test: \[1/2\] fuel\[pla=30\]  0\.\d s, 1 step done", text), text
-    assert "[2/2]" not in text  # virtual time: no progress
+    assert re.search(r"\r\x1b\[Krig test: \[2/2\] fuel\[pla=60\]  sim 12\.0 s in 0\.[5-9] s, 1 step done", text), text
+    assert "[2/2] fuel[pla=60]  sim 12.0 s in 0.4" not in text  # not before half a second
     assert text.endswith("\r\033[K")  # cleared before the case's own line
     capsys.readouterr()
+    err.seek(0)
+    err.truncate()
+    two_cases(fake, runs_in("virtual", 0.3), runs_in("virtual", 0.3))
+    assert main(["test", "fuel.seq.yaml"]) == 0
+    assert "rig test:" not in err.getvalue()  # quick virtual cases: no line
     err.seek(0)
     err.truncate()
     assert main(["test", "fuel.seq.yaml", "-q"]) == 0

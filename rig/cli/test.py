@@ -75,6 +75,8 @@ _BAD: Final = frozenset({Verdict.FAIL, Verdict.ERROR, Verdict.ABORTED, Verdict.I
 _UNSAFE: Final = re.compile(r"[^A-Za-z0-9._,=+-]+")
 #: seconds between two redraws of the progress line
 PROGRESS_PERIOD_S: Final = 0.2
+#: wall-clock seconds a virtual-time case runs before its progress line shows
+VIRTUAL_AFTER_S: Final = 0.5
 
 
 def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -251,35 +253,42 @@ def verdict_table(outcomes: Sequence[CaseOutcome], *, colour: bool) -> list[str]
 
 
 class _Progress:
-    """The progress line on a terminal (stderr) while a case runs in wall time, drawn by a
-    :class:`rig.cli.progress.ProgressLine`; each case feeds it through its own :class:`_ProgressSink`."""
+    """The progress line on a terminal (stderr) while a case runs, drawn by a
+    :class:`rig.cli.progress.ProgressLine`; each case feeds it through its own :class:`_ProgressSink`.
+    In wall time: the case's elapsed time and its steps done. In virtual time also the schedule time
+    reached (from the loop's stats windows), and only once the case has run :data:`VIRTUAL_AFTER_S`
+    [s] of wall time: the short virtual cases, most of them, come and go without a flicker."""
 
     def __init__(self, stream: TextIO, total: int) -> None:
         self.total = total
         self.index = 0
         self.case_id = ""
-        self.wall = False
+        self.clock = ""  # "" until the case's run started
+        self.period_ns = 0
+        self.cycles = 0
         self.steps = 0
         self.t0 = time.monotonic()
         self.line = ProgressLine(stream, self._render, period_s=PROGRESS_PERIOD_S, name="rig-test-progress")
 
     def begin(self, index: int, case_id: str) -> _ProgressSink:
         with self.line.lock:
-            self.index, self.case_id, self.wall, self.steps = index, case_id, False, 0
+            self.index, self.case_id, self.clock, self.cycles, self.steps = index, case_id, "", 0, 0
             self.t0 = time.monotonic()
         return _ProgressSink(self)
 
     def clear(self) -> None:
         """Remove the line (before a case's own lines are printed)."""
         with self.line.lock:
-            self.wall = False
+            self.clock = ""
         self.line.clear()
 
     def _render(self) -> str | None:
-        if not self.wall:
+        elapsed_s = time.monotonic() - self.t0
+        if not self.clock or (self.clock == "virtual" and elapsed_s < VIRTUAL_AFTER_S):
             return None
-        return (f"rig test: [{self.index}/{self.total}] {self.case_id}  "
-                f"{time.monotonic() - self.t0:.1f} s, {self.steps} step{'' if self.steps == 1 else 's'} done")
+        sim = f"sim {self.cycles * self.period_ns / 1e9:.1f} s in " if self.clock == "virtual" else ""
+        return (f"rig test: [{self.index}/{self.total}] {self.case_id}  {sim}{elapsed_s:.1f} s, "
+                f"{self.steps} step{'' if self.steps == 1 else 's'} done")
 
     def close(self) -> None:
         self.line.close()
@@ -292,13 +301,18 @@ class _Progress:
 
 
 class _ProgressSink(Sink):
-    """Tells :class:`_Progress` the clock of the case's run and how many steps are done."""
+    """Tells :class:`_Progress` the clock and period of the case's run, the cycles done (each stats
+    window) and how many steps are done."""
 
     def __init__(self, progress: _Progress) -> None:
         self.progress = progress
 
     def start(self, info: RunInfo) -> None:
-        self.progress.wall = info.clock == "wall"
+        self.progress.period_ns = info.period_ns
+        self.progress.clock = info.clock
+
+    def stats(self, log_ns: int, stats: Mapping[str, Any]) -> None:
+        self.progress.cycles = int(stats["cycles"])
 
     def test_record(self, log_ns: int, kind: str, record: Mapping[str, Any]) -> None:
         if kind == "step":
