@@ -146,6 +146,51 @@ def test_live_stream_matches_the_log(tmp_path: Path) -> None:
     assert int(m.group(2)) >= len(client.received)
 
 
+def test_a_hostile_client_does_not_disturb_the_run(tmp_path: Path) -> None:
+    """A client's messages are input from outside: garbage text and binary frames, unknown ops,
+    subscriptions of channels that do not exist or with ids of the wrong type, a path outside the
+    assets, an asset name of a megabyte. The run ends as it would, nothing leaks from the file
+    system, and another client's stream is the log's."""
+    log = tmp_path / "run.mcap"
+    rig = RunningRig("configs/emfs_fuel.yaml", "--clock", "wall", "--duration", "3", "--log", str(log),
+                     "--live", "127.0.0.1:0")
+    good = Client.connect(rig.url)
+    good.subscribe_all()
+    bad = Client.connect(rig.url)
+    ws = bad.ws
+    hostile: list[str | bytes] = [
+        "{{{ not json", "[]", "null", json.dumps({"op": "takeOver"}), json.dumps({"nothing": 1}),
+        json.dumps({"op": "subscribe", "subscriptions": [{"id": 1, "channelId": 999_999}]}),
+        json.dumps({"op": "subscribe", "subscriptions": [{"id": "x", "channelId": -1}, {"id": 2 ** 40}]}),
+        json.dumps({"op": "subscribe", "subscriptions": "all"}),
+        json.dumps({"op": "unsubscribe", "subscriptionIds": [12345, "y"]}),
+        json.dumps({"op": "fetchAsset", "uri": "rig://dbc/../../../../etc/passwd", "requestId": 7}),
+        json.dumps({"op": "fetchAsset", "uri": "file:///etc/passwd", "requestId": 8}),
+        json.dumps({"op": "fetchAsset", "uri": "rig://" + "a" * 1_000_000, "requestId": 9}),
+        json.dumps({"op": "fetchAsset", "uri": 42, "requestId": "z"}),
+        b"\xff" * 64, b"\x01", b"",
+    ]
+    for frame in hostile:
+        try:
+            ws.send(frame)
+        except Exception:  # the server may close a connection it cannot take: what it does with it is its own
+            break
+    bad.read_for(0.5)
+    good.read_until_closed()
+    code, out, err = rig.finish()
+    assert code == 0, out + err
+    assert "Traceback" not in err
+    passwd = Path("/etc/passwd").read_bytes()
+    assert sorted(bad.assets) == [7, 8, 9]  # the connection stayed: each asking answered, as an error
+    for status, error, data in bad.assets.values():
+        assert status != 0 and "not found" in error and passwd[:32] not in data
+    _, logged = mcap_messages(log)
+    got = {(r.topic, r.log_time_ns, r.payload) for r in good.received}
+    assert got <= logged
+    stats = [json.loads(r.payload) for r in good.received if r.topic == "/rig/stats"]
+    assert stats[-1]["final"] is True and stats[-1]["stopped_by"] == "duration"
+
+
 def test_a_stalled_client_does_not_hold_the_run(tmp_path: Path) -> None:
     """One client subscribes and never reads (a small socket buffer, a small backlog); another reads.
     The run ends at its duration, exit 0; the reader gets the log's messages; the stalled client's
