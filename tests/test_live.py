@@ -257,13 +257,16 @@ def test_bad_address_is_one_line(text: str, says: str) -> None:
         parse_address(text)
 
 
-def test_bad_live_options_exit_1() -> None:
-    """A bad address or backlog: exit 2 and one line, before anything runs."""
-    for extra in (["--live", "nope"], ["--live", "8765", "--live-backlog", "0"]):
-        r = subprocess.run([*RIG, "run", "configs/emfs_full.yaml", "--no-log", *extra], cwd=ROOT,
-                           capture_output=True, text=True, timeout=120)
+@pytest.mark.parametrize(("command", "target"), [("run", "configs/emfs_full.yaml"),
+                                                 ("test", "sequences/emfs_fuel/pla_steps.seq.yaml")])
+def test_bad_live_options_exit_2(command: str, target: str) -> None:
+    """A bad address, backlog or wait, or a wait without a stream: exit 2 and one line naming the
+    option, before anything runs."""
+    for extra, option in ((["--live", "nope"], "--live"), (["--live", "8765", "--live-backlog", "0"], "--live-backlog"),
+                          (["--live", "8765", "--live-wait", "-1"], "--live-wait"), (["--live-wait", "5"], "--live-wait")):
+        r = subprocess.run([*RIG, command, target, *extra], cwd=ROOT, capture_output=True, text=True, timeout=120)
         assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
-        assert "Traceback" not in r.stderr
+        assert option in r.stderr and "Traceback" not in r.stderr
 
 
 def test_rig_test_streams_the_case_and_its_records(tmp_path: Path) -> None:
@@ -330,6 +333,29 @@ def test_live_wait_gives_a_client_the_whole_virtual_run(tmp_path: Path) -> None:
     fuel_logged = {m for m in logged if m[0] == "/signals/EMFS_Fuel"}
     fuel_got = {(r.topic, r.log_time_ns, r.payload) for r in client.received if r.topic == "/signals/EMFS_Fuel"}
     assert len(fuel_logged) == 3000 and fuel_got == fuel_logged  # 30 s at 100 Hz, all of it
+
+
+def test_rig_test_live_wait_gives_a_client_every_case_in_virtual_time(tmp_path: Path) -> None:
+    """``rig test --live-wait``: the cases in virtual time wait for the first subscriber before the
+    first case, and the client gets each case whole: its signals and its test records, as its log."""
+    rig = RunningRig("sequences/emfs_fuel/pla_steps.seq.yaml", "--log-dir", str(tmp_path), "--live", "127.0.0.1:0",
+                     "--live-wait", "60", "--live-backlog", "1000000", command="test")
+    client = Client.connect(rig.url)
+    client.subscribe_all()
+    client.read_until_closed()
+    code, out, err = rig.finish()
+    assert code == 0, out + err
+    assert "live: waiting up to 60 s for a client" in out and "no client after" not in out
+    logs = sorted(tmp_path.glob("*.mcap"))
+    assert len(logs) == 3  # pla_deg 30, 60, 90
+    logged: set[tuple[str, int, bytes]] = set()
+    for path in logs:
+        logged |= mcap_messages(path)[1]
+    got = {(r.topic, r.log_time_ns, r.payload) for r in client.received}
+    wanted = {m for m in logged if m[0] in ("/signals/EMFS_Fuel", "/test/steps", "/test/cases")}
+    assert wanted and wanted <= got, len(wanted - got)
+    cases = [json.loads(r.payload) for r in client.received if r.topic == "/test/cases"]
+    assert [c["verdict"] for c in cases] == ["pass"] * 3
 
 
 def test_live_wait_without_a_client_runs_after_the_wait(tmp_path: Path) -> None:

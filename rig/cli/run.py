@@ -5,10 +5,9 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
-import time
 from typing import TYPE_CHECKING, Any
 
-from rig.cli.live_options import add_live_arguments, live_address, live_line
+from rig.cli.live_options import add_live_arguments, live_address, live_line, wait_for_a_client
 from rig.errors import BusError, ConfigError
 
 if TYPE_CHECKING:
@@ -19,7 +18,6 @@ if TYPE_CHECKING:
     from rig.sinks import Sink
 
 #: after --live-wait saw the first subscription, the time given to the rest of the client's [s]
-LIVE_SETTLE_S = 0.2
 #: exit codes of a run ended by a signal (128 + the signal's number), as shells report them
 EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
 
@@ -53,7 +51,7 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
     rp.add_argument("--replay-speed", type=float, default=1.0, metavar="X", help="log time scale (2 = twice as fast)")
     rp.add_argument("--replay-e2e", choices=("keep", "reprotect"), default="keep",
                     help="keep the logged E2E counters and CRCs, or protect every frame anew")
-    add_live_arguments(r, "the run", wait=True)
+    add_live_arguments(r, "the run", "the first cycle")
     r.add_argument("-q", "--quiet", action="store_true")
     r.set_defaults(func=_run)
 
@@ -169,11 +167,7 @@ def _run(args: argparse.Namespace) -> int:
                       f"rest bus {', '.join(d['rest_bus']) or '-'}; expects {', '.join(d['expects_local'] + d['expects_outside']) or '-'}"
                       + (f" (from outside: {', '.join(d['expects_outside'])})" if d["expects_outside"] else ""), flush=True)
         if live is not None and args.live_wait is not None:
-            print(f"live: waiting up to {args.live_wait:g} s for a client", flush=True)
-            if live.wait_for_client(args.live_wait):
-                time.sleep(LIVE_SETTLE_S)  # the client's other subscriptions of the same request
-            else:
-                print(f"live: no client after {args.live_wait:g} s; running", flush=True)
+            wait_for_a_client(live.wait_for_client, args.live_wait)
         if progress is None:
             result = rig.run()
         else:

@@ -31,7 +31,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final, TextIO
 
-from rig.cli.live_options import add_live_arguments, live_address, live_line
+from rig.cli.live_options import add_live_arguments, live_address, live_line, wait_for_a_client
 from rig.cli.progress import ProgressLine
 from rig.errors import BusError, ConfigError, RigError
 from rig.sequence.records import CaseRecord
@@ -92,7 +92,7 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
                    help='run the cases whose id matches: substrings with "and", "or", "not", parentheses')
     t.add_argument("--tag", action="append", help="run only the cases with this tag (repeat: any of them)")
     t.add_argument("-q", "--quiet", action="store_true", help="no line per case and no progress: the table only")
-    add_live_arguments(t, "each case")
+    add_live_arguments(t, "each case", "the first case")
     t.set_defaults(func=_test)
 
 
@@ -408,14 +408,19 @@ def _write_outputs(args: argparse.Namespace, outcomes: Sequence[CaseOutcome], st
 
 def _live_server(args: argparse.Namespace) -> LiveServer | None:
     """``--live``: the stream's server, shared by the cases; it listens once the first case is built
-    (with that case's channels) and prints where."""
+    (with that case's channels), prints where and, with ``--live-wait``, waits for a client."""
     address = live_address(args)
     if address is None:
         return None
     from rig.live import LiveServer
 
-    return LiveServer(address, name="rig test", backlog=args.live_backlog,
-                      on_listen=lambda url: print(live_line(url, address), flush=True))
+    def on_listen(url: str) -> None:  # before the first case's first cycle
+        print(live_line(url, address), flush=True)
+        if args.live_wait is not None:
+            wait_for_a_client(server.wait_for_client, args.live_wait)
+
+    server = LiveServer(address, name="rig test", backlog=args.live_backlog, on_listen=on_listen)
+    return server
 
 
 def _test(args: argparse.Namespace) -> int:

@@ -205,6 +205,19 @@ class LiveServer:
         if self.on_listen is not None:
             self.on_listen(self.url)
 
+    def wait_for_client(self, timeout_s: float, *, poll_s: float = 0.05) -> bool:
+        """Block until a client subscribed a channel or ``timeout_s`` [s] passed (True: one did).
+        For before a run's first cycle: the SDK's threads take the subscription meanwhile."""
+        deadline = time.monotonic() + timeout_s
+        while not self._closed:
+            if any(ch.subscribers for ch in self.channels.values()):
+                return True
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return False
+            time.sleep(min(poll_s, left))
+        return False
+
     @property
     def port(self) -> int:
         """The port it listens on (the system's pick for port 0); 0 before :meth:`start`."""

@@ -245,18 +245,9 @@ class LiveSink(Sink):
         if self.server is not None:
             self._record(self._stats, log_ns, {"final": True, **summary})
 
-    def wait_for_client(self, timeout_s: float, *, poll_s: float = 0.05) -> bool:
-        """Block until a client subscribed a channel or ``timeout_s`` [s] passed (True: one did).
-        For before the run: the SDK's threads take the subscription meanwhile."""
-        deadline = time.monotonic() + timeout_s
-        while self.server is not None:
-            if any(ch.subscribers for ch in self.server.channels.values()):
-                return True
-            left = deadline - time.monotonic()
-            if left <= 0:
-                return False
-            time.sleep(min(poll_s, left))
-        return False
+    def wait_for_client(self, timeout_s: float) -> bool:
+        """:meth:`LiveServer.wait_for_client` of the sink's server (False before :meth:`start`)."""
+        return self.server.wait_for_client(timeout_s) if self.server is not None else False
 
     def report(self) -> LiveReport | None:
         """What the stream sent, and to whom (None before :meth:`start`)."""
