@@ -12,7 +12,8 @@ Two tables from one run:
    p99s beside it. Rows: ``no live stream``; ``live: no client`` (the server up, nobody subscribed);
    ``live: 1 client`` (a client process subscribed to every channel, reading); ``live: 1 client +
    1 stalled`` (one more that subscribes everything and reads nothing until the run is over, with a
-   4 KiB socket buffer, so its outbox overflows). The clients are the protocol client of the tests
+   4 KiB socket buffer, so its outbox overflows); ``live: 8 clients`` (eight reading clients: the
+   SDK's threads send every message eight times, beside the loop on the same CPUs). The clients are the protocol client of the tests
    (tests/foxglove_client.py), each its own process, connected and subscribed before the run starts.
    Per client: the messages the rig offered it (logged while it was subscribed), those it received,
    and the difference: what it lost (the SDK drops a slow client's oldest messages; it reports only
@@ -50,7 +51,9 @@ if str(ROOT) not in sys.path:
 
 CONFIG = ROOT / "configs" / "emfs_full.yaml"
 CLIENT = ROOT / "tests" / "foxglove_client.py"
-ROWS = ("no live stream", "live: no client", "live: 1 client", "live: 1 client + 1 stalled")
+ROWS = ("no live stream", "live: no client", "live: 1 client", "live: 1 client + 1 stalled", "live: 8 clients")
+#: the client processes of a lateness row, by their mode (tests/foxglove_client.py --mode)
+ROW_CLIENTS = {"live: 1 client": ["read"], "live: 1 client + 1 stalled": ["read", "stall"], "live: 8 clients": ["read"] * 8}
 COST_ROWS = ("McapSink (log)", "LiveSink, no client", "LiveSink, 1 client", "LiveSink, 1 client + 1 stalled")
 STALLED_RCVBUF = 4096
 
@@ -105,7 +108,7 @@ def run_lateness(row: str, seconds: float, realtime: bool = True, config: Path =
 
     with Rig(load_config(config), clock=VirtualClock(), log_path=False, realtime=REALTIME_OFF) as warm:
         warm.run(200_000_000)  # numba's cached plant code loaded before the wall-clock run
-    modes = {"live: 1 client": ["read"], "live: 1 client + 1 stalled": ["read", "stall"]}.get(row, [])
+    modes = ROW_CLIENTS.get(row, [])
     with tempfile.TemporaryDirectory(prefix="bench-live-") as tmp:
         live = LiveSink(LiveAddress("127.0.0.1", 0)) if row != "no live stream" else None
         with Rig(load_config(config), clock=WallClock(), log_path=Path(tmp) / "b.mcap",
@@ -276,6 +279,16 @@ def _num(v: float) -> str:
     return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"
 
 
+def _clients_cell(mode: str, counts: list[tuple[int, int]]) -> str:
+    """``read: offered 6217, received 6217, lost 0``; for several clients of a mode, the range."""
+    if len(counts) == 1:
+        o, r = counts[0]
+        return f"{mode}: offered {o}, received {r}, lost {o - r}"
+    lost = [o - r for o, r in counts]
+    return (f"{len(counts)} x {mode}: offered {min(o for o, _ in counts)}-{max(o for o, _ in counts)}, "
+            f"lost {min(lost)}-{max(lost)}")
+
+
 def lateness_table(runs: dict[str, list[dict[str, Any]]]) -> list[dict[str, str]]:
     out = []
     for row, rs in runs.items():
@@ -284,8 +297,10 @@ def lateness_table(runs: dict[str, list[dict[str, Any]]]) -> list[dict[str, str]
             out.append({"case": row, "runs": f"0 ({len(rs)} failed)"})
             continue
         m = good[(len(good) - 1) // 2]
-        clients = "; ".join(f"{mode}: offered {o}, received {r}, lost {o - r}"
-                            for mode, o, r in zip(m["modes"], m["offered"], m["received"], strict=False))
+        by_mode: dict[str, list[tuple[int, int]]] = {}
+        for mode, o, r in zip(m["modes"], m["offered"], m["received"], strict=False):
+            by_mode.setdefault(mode, []).append((o, r))
+        clients = "; ".join(_clients_cell(mode, counts) for mode, counts in by_mode.items())
         out.append({"case": row + ("" if m.get("fifo", True) else " (no FIFO)"), "cycles": str(m["cycles"]), "p50 us": _num(m["p50"]), "p99 us": _num(m["p99"]),
                     "p99.9 us": _num(m["p99.9"]), "max us": _num(m["max"]),
                     ">500us /10k": f"{m['late_per_10k']:.1f}", "skipped": str(m["skipped"]),
