@@ -157,6 +157,20 @@ def test_log_export_on_a_terminal_shows_progress_and_clears_it_before_the_report
     assert text[:report].endswith(CLEAR) and "rig log export:" not in text[report:]
 
 
+def test_export_progress_of_a_log_never_closed(long_log: Path, tmp_path: Path) -> None:
+    """A log cut before its summary (a killed writer): the line has the span of its chunks' headers
+    and no total (counting would read the log twice); the export exits 1 (the damage is said on
+    stderr, tests/test_bad_logs.py)."""
+    data = long_log.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 3 // 4])
+    code, text = on_a_tty(export(cut, "-o", str(tmp_path / "out.csv")))
+    lines = re.findall(r"\r\x1b\[Krig log export: ([\d,]+) messages  (\d+\.\d) / (\d+\.\d) s of log  \((\d+) %\)", text)
+    assert code == 1 and lines, text  # exit 1: what it read is exported, the log's damage said
+    spans = {float(span) for _, _, span, _ in lines}
+    assert len(spans) == 1 and 50 < spans.pop() < 90  # the chunks' span: most of the 90 s, not all
+
+
 def test_no_export_progress_with_q_a_pipe_or_the_export_on_stdout(long_log: Path, tmp_path: Path) -> None:
     out = str(tmp_path / "out.log")
     code, text = on_a_tty(export(long_log, "--format", "candump", "-o", out, "-q"))

@@ -239,6 +239,29 @@ def test_read_info(sample: Path) -> None:
     assert info.chunk_count > 3 and info.compression == ["zstd"]
 
 
+def test_read_span_closed_and_cut(sample: Path, tmp_path: Path) -> None:
+    """A closed log: the summary's span and counts (as read_info's). A log cut before its end:
+    the span of the chunks whose headers are whole, and no count (it would take reading them)."""
+    from rig.log.reader import read_span
+
+    span = read_span(sample)
+    assert (span.start_ns, span.end_ns) == (T0, T0 + 700_000_000)
+    assert span.counts == EXPECTED
+    data = sample.read_bytes()
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(data[: len(data) * 2 // 3])
+    part = read_span(cut)
+    assert part.counts is None
+    assert part.start_ns == T0 and part.end_ns is not None and T0 < part.end_ns < T0 + 700_000_000
+    empty = tmp_path / "empty.mcap"
+    empty.write_bytes(data[:8])  # the magic only
+    assert read_span(empty) == type(span)(None, None, None)
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"nope, not a log")
+    with pytest.raises(LogError, match="not an MCAP file"):
+        read_span(junk)
+
+
 def test_iter_messages_round_trip(sample: Path) -> None:
     frames = list(iter_messages(sample, ["/can/rx", "/can/tx"]))
     assert len(frames) == EXPECTED["/can/rx"] + EXPECTED["/can/tx"]

@@ -90,27 +90,30 @@ def _export_with_progress(
     mapping: dict[str, str] | None, used: dict[str, str],
 ) -> int:
     """:func:`rig.log.export.export_log` with a progress line on stdout (a terminal), drawn by
-    its own thread from the exporter's :class:`~rig.log.export.ExportPosition`. The log's span
-    and counts come from its summary (``read_info(verify=False)``: the message indexes of a
-    closed log; a log that was not closed is counted chunk by chunk first)."""
+    its own thread from the exporter's :class:`~rig.log.export.ExportPosition`. The log's span and
+    counts come from its summary (:func:`rig.log.reader.read_span`); a log that was not closed has
+    its span from its chunks' headers and no count (reading it twice would cost more than the line
+    is worth)."""
     from rig.cli.progress import ExportProgress, ProgressLine
     from rig.log.export import ExportPosition, export_log
-    from rig.log.reader import read_info
+    from rig.log.reader import read_span
     from rig.log.schemas import TOPIC_RX, TOPIC_SIGNALS_PREFIX, TOPIC_TX
 
-    info = read_info(path, verify=False)  # LogError: "rig: error:", exit 2 (as the export's own)
-    counts = {c.topic: c.count for c in info.channels}
-    total: int | None
+    span = read_span(path)  # LogError: "rig: error:", exit 2 (as the export's own)
+    counts = span.counts
+    total: int | None = None
     if fmt == "csv":
         what = "messages"
-        topics = [t for t in counts if t.startswith(TOPIC_SIGNALS_PREFIX)] if messages is None \
-            else [TOPIC_SIGNALS_PREFIX + m for m in messages]
-        total = sum(counts.get(t, 0) for t in topics)
+        if counts is not None:
+            topics = [t for t in counts if t.startswith(TOPIC_SIGNALS_PREFIX)] if messages is None \
+                else [TOPIC_SIGNALS_PREFIX + m for m in messages]
+            total = sum(counts.get(t, 0) for t in topics)
     else:
         what = "frames"  # with --message the frames of those messages are not counted apart
-        total = counts.get(TOPIC_RX, 0) + counts.get(TOPIC_TX, 0) if messages is None else None
+        if counts is not None and messages is None:
+            total = counts.get(TOPIC_RX, 0) + counts.get(TOPIC_TX, 0)
     position = ExportPosition()
-    progress = ExportProgress(position, what, total=total, start_ns=info.start_ns, end_ns=info.end_ns)
+    progress = ExportProgress(position, what, total=total, start_ns=span.start_ns, end_ns=span.end_ns)
     with ProgressLine(sys.stdout, progress.render, name="rig-export-progress"):
         return export_log(path, dest, fmt, messages=messages, problems=problems, channels=mapping,
                           channels_used=used, position=position)

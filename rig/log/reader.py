@@ -1097,6 +1097,38 @@ def read_info(path: PathLike, *, verify: bool = True) -> LogInfo:
     )
 
 
+@dataclass(frozen=True)
+class LogSpan:
+    """What a log's records say of its extent without reading a chunk's content: its time span
+    [ns since the Unix epoch] (None: no messages) and, for a closed log, its message count per topic
+    (None: a log that was never closed, whose chunks would have to be read to count)."""
+
+    start_ns: int | None
+    end_ns: int | None
+    counts: dict[str, int] | None
+
+
+def read_span(path: PathLike) -> LogSpan:
+    """The log's :class:`LogSpan`: from its summary's statistics when closed, else from the chunks'
+    headers (a walk of the record headers, no decompression). LogError (one line) when it is not a
+    log or cannot be read."""
+    f, size = _open(path)
+    try:
+        cat = _catalog(path, f, size)
+    finally:
+        f.close()
+    st = cat.stats
+    if cat.complete and st is not None and cat.problem is None:
+        counts = {cat.channels[cid].topic: n for cid, n in st.channel_message_counts.items() if cid in cat.channels}
+        if st.message_count == 0:
+            return LogSpan(None, None, counts)
+        return LogSpan(st.message_start_time, st.message_end_time, counts)
+    refs = cat.chunks
+    if not refs:
+        return LogSpan(None, None, None)
+    return LogSpan(min(r.start for r in refs), max(r.end for r in refs), None)
+
+
 def _fmt_s(ns: int) -> str:
     return f"{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
 
@@ -1180,6 +1212,7 @@ __all__ = [
     "ChannelInfo",
     "ChannelSchema",
     "LogInfo",
+    "LogSpan",
     "LoggedFrame",
     "Problems",
     "cap_problems",
@@ -1191,4 +1224,5 @@ __all__ = [
     "read_channels",
     "read_info",
     "read_metadata",
+    "read_span",
 ]
