@@ -22,13 +22,10 @@ time: in the VM (TCG emulation) importing the rig takes seconds and the 1 ms loo
 from __future__ import annotations
 
 import contextlib
-import fcntl
 import json
 import re
 import shutil
 import signal
-import socket
-import struct
 import subprocess
 import sys
 import threading
@@ -41,6 +38,7 @@ from typing import Any
 import can
 import pytest
 import yaml
+from vcan import CANFD_MTU, CHANNEL, vcan0_missing, vcan0_mtu
 
 from rig.bus import RigBus, filters_for, open_bus
 from rig.clock import make_clock
@@ -55,7 +53,6 @@ from rig.view import RigView
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "emfs_fuel.yaml"
 DBC = ROOT / "dbc" / "agt1500_emfs.dbc"
-CHANNEL = "vcan0"
 BUS = f"socketcan:{CHANNEL}"
 PROCESS_TIMEOUT_S = 300.0  # a rig process under emulation: ~5-15 s of imports, then its duration
 #: RX timeouts of the cross-process runs, in cycle times (the config's are 3). Processes on a shared
@@ -66,36 +63,6 @@ RX_TIMEOUT_FACTOR = 50
 
 pytestmark = pytest.mark.socketcan
 
-_SIOCGIFFLAGS = 0x8913
-_SIOCGIFMTU = 0x8921
-_IFF_UP = 0x1
-CANFD_MTU = 72
-
-
-def _ifreq(name: str, request: int) -> int:
-    """An ``ifreq`` ioctl on *name* in this process's network namespace: the int it returns."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        reply = fcntl.ioctl(s.fileno(), request, struct.pack("16s16x", name.encode()))
-    return int(struct.unpack_from("i", reply, 16)[0])
-
-
-def vcan0_missing() -> str | None:
-    """Why the tests cannot use vcan0 here, or None when it is there, up and SocketCAN works."""
-    how = (
-        "modprobe vcan && ip link add dev vcan0 type vcan && ip link set vcan0 mtu 72 up, "
-        "or run tests/socketcan/run-in-vm"
-    )
-    try:
-        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
-    except (OSError, AttributeError) as exc:
-        return f"this kernel has no SocketCAN ({exc}); {how}"
-    if CHANNEL not in {name for _, name in socket.if_nameindex()}:
-        return f"no {CHANNEL} interface here; {how}"
-    if not _ifreq(CHANNEL, _SIOCGIFFLAGS) & _IFF_UP:
-        return f"{CHANNEL} is down; ip link set {CHANNEL} up"
-    return None
-
-
 @pytest.fixture(autouse=True)
 def _vcan0() -> None:
     reason = vcan0_missing()
@@ -105,7 +72,7 @@ def _vcan0() -> None:
 
 @pytest.fixture
 def fd_vcan0() -> None:
-    mtu = _ifreq(CHANNEL, _SIOCGIFMTU)
+    mtu = vcan0_mtu()
     if mtu != CANFD_MTU:
         pytest.skip(
             f"{CHANNEL} has mtu {mtu}, not {CANFD_MTU}: no CAN FD (ip link set {CHANNEL} mtu 72)"

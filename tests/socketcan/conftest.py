@@ -1,23 +1,15 @@
-"""The SocketCAN tests of this directory skip, with the reason, where the kernel has no vcan0."""
+"""The SocketCAN tests of this directory skip, with the reason, where there is no usable vcan0
+(tests/vcan.py: SocketCAN in the kernel, vcan0 there and up)."""
 
 from __future__ import annotations
 
-import socket
+import sys
+from pathlib import Path
 
 import pytest
 
-CHANNEL = "vcan0"
-
-
-def vcan0_missing() -> str | None:
-    """Why the tests cannot run here, or None."""
-    try:
-        socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW).close()
-    except (OSError, AttributeError) as exc:
-        return f"this kernel has no SocketCAN ({exc}); run tests/socketcan/run-in-vm"
-    if CHANNEL not in {name for _, name in socket.if_nameindex()}:
-        return f"no {CHANNEL} here; run tests/socketcan/run-in-vm"
-    return None
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+from vcan import vcan0_missing
 
 
 @pytest.fixture(autouse=True)
