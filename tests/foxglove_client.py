@@ -63,6 +63,7 @@ class Client:
     received: list[Received] = field(default_factory=list)
     assets: dict[int, tuple[int, str, bytes]] = field(default_factory=dict)  # request -> status, error, data
     closed: str = ""
+    subscribes_new: bool = False  # subscribe channels advertised after the first subscribe_all
 
     @classmethod
     def connect(cls, url: str, *, timeout_s: float = 20.0, rcvbuf: int | None = None) -> Client:
@@ -91,6 +92,8 @@ class Client:
                 for c in msg["channels"]:
                     self.channels[c["id"]] = Advertised(c["id"], c["topic"], c["encoding"], c["schemaName"],
                                                         c["schema"], c.get("schemaEncoding", ""))
+                if self.subscribes_new and self.subscriptions:  # a late advertise: as Foxglove does
+                    self.subscribe_all()
             elif msg["op"] == "unadvertise":
                 for cid in msg["channelIds"]:
                     self.channels.pop(cid, None)
@@ -106,9 +109,11 @@ class Client:
             self.assets[request] = (status, error, bytes(frame[10 + n:]))
 
     def subscribe_all(self) -> None:
-        subs = [{"id": cid, "channelId": cid} for cid in sorted(self.channels)]
+        """Subscribe every advertised channel not subscribed yet (subscription id = channel id)."""
+        subs = [{"id": cid, "channelId": cid} for cid in sorted(self.channels) if cid not in self.subscriptions]
         self.subscriptions.update({cid: cid for cid in self.channels})
-        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        if subs:
+            self.ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
 
     def fetch_asset(self, uri: str, request_id: int) -> None:
         self.ws.send(json.dumps({"op": "fetchAsset", "uri": uri, "requestId": request_id}))

@@ -358,6 +358,26 @@ def test_rig_test_live_wait_gives_a_client_every_case_in_virtual_time(tmp_path: 
     assert [c["verdict"] for c in cases] == ["pass"] * 3
 
 
+def test_rig_test_live_wait_gives_a_late_rigs_channels_their_whole_case(tmp_path: Path) -> None:
+    """Two rigs in one ``rig test --live-wait``: the second one's channels are advertised only when
+    its case is built (the server listens with the first's). The case waits for the watching client
+    to subscribe them, so the client gets that case from its first cycle too."""
+    rig = RunningRig("sequences/emfs_fuel/feedback_loss.seq.yaml", "sequences/fhev_engine_start/nominal.seq.yaml",
+                     "--log-dir", str(tmp_path), "--live", "127.0.0.1:0", "--live-wait", "60",
+                     "--live-backlog", "1000000", command="test")
+    client = Client.connect(rig.url)
+    client.subscribes_new = True
+    client.subscribe_all()
+    assert "/signals/VCU_Status" not in client.first_advertise  # the FHEV rig's: advertised late
+    client.read_until_closed()
+    code, out, err = rig.finish()
+    assert code == 0, out + err
+    fhev = mcap_messages(tmp_path / "fhev_engine_start.mcap")[1]
+    wanted = {m for m in fhev if m[0] in ("/signals/VCU_Status", "/signals/ECM_Engine", "/test/steps")}
+    got = {(r.topic, r.log_time_ns, r.payload) for r in client.received}
+    assert wanted and wanted <= got, f"{len(wanted - got)} of {len(wanted)} missing"
+
+
 def test_live_wait_without_a_client_runs_after_the_wait(tmp_path: Path) -> None:
     r = subprocess.run([*RIG, "run", "configs/emfs_fuel.yaml", "--no-log", "--live", "127.0.0.1:0", "--live-wait",
                         "0.5", "-q"], cwd=ROOT, capture_output=True, text=True, timeout=120)

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import time
 from collections.abc import Callable
 from typing import Final
 
@@ -14,9 +13,9 @@ DEFAULT_LIVE: Final = f"{DEFAULT_HOST}:{DEFAULT_PORT}"
 DEFAULT_BACKLOG: Final = 4096
 MAX_BACKLOG: Final = 1_000_000
 MAX_WAIT_S: Final = 86_400.0
-#: seconds given, after the first subscription, to the others a client sends with it (Foxglove
-#: subscribes a layout's topics one request at a time)
-LIVE_SETTLE_S: Final = 0.2
+#: ``rig test --live-wait``: how long a case whose rig adds channels waits for a watching client
+#: to subscribe one of them [s] (a client that shows none of them costs the case this once)
+LATE_WAIT_S: Final = 2.0
 
 
 def add_live_arguments(parser: argparse.ArgumentParser, what: str, first: str) -> None:
@@ -61,11 +60,10 @@ def live_line(url: str, address: LiveAddress) -> str:
 
 
 def wait_for_a_client(wait: Callable[[float], bool], seconds: float) -> bool:
-    """``--live-wait S``: says so, waits with ``wait`` (a server's ``wait_for_client``) and, once a
-    client subscribed, gives its other subscriptions :data:`LIVE_SETTLE_S`; says when none came."""
+    """``--live-wait S``: says so, waits with ``wait`` (a server's ``wait_for_client``); says when
+    no client came."""
     print(f"live: waiting up to {seconds:g} s for a client", flush=True)
     if wait(seconds):
-        time.sleep(LIVE_SETTLE_S)
         return True
     print(f"live: no client after {seconds:g} s; running", flush=True)
     return False

@@ -31,7 +31,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Final, TextIO
 
-from rig.cli.live_options import add_live_arguments, live_address, live_line, wait_for_a_client
+from rig.cli.live_options import (
+    LATE_WAIT_S,
+    add_live_arguments,
+    live_address,
+    live_line,
+    wait_for_a_client,
+)
 from rig.cli.progress import ProgressLine
 from rig.errors import BusError, ConfigError, RigError
 from rig.sequence.records import CaseRecord
@@ -92,7 +98,8 @@ def add_subparser(subparsers: argparse._SubParsersAction[argparse.ArgumentParser
                    help='run the cases whose id matches: substrings with "and", "or", "not", parentheses')
     t.add_argument("--tag", action="append", help="run only the cases with this tag (repeat: any of them)")
     t.add_argument("-q", "--quiet", action="store_true", help="no line per case and no progress: the table only")
-    add_live_arguments(t, "each case", "the first case")
+    add_live_arguments(t, "each case", f"the first case (and up to {LATE_WAIT_S:g} s before a later case whose rig "
+                                       "adds channels, for a watching client to subscribe them)")
     t.set_defaults(func=_test)
 
 
@@ -453,7 +460,7 @@ def _test(args: argparse.Namespace) -> int:
         for i, (plan, name) in enumerate(zip(chosen, names, strict=True), 1):
             sinks: list[Sink] = [progress.begin(i, plan.id)] if progress is not None else []
             if live is not None:  # one server for every case: its clients stay subscribed
-                sinks.append(LiveSink(server=live))
+                sinks.append(LiveSink(server=live, late_wait_s=LATE_WAIT_S if args.live_wait is not None else None))
             outcome = _run_one(plan, args, log_dir / name if log_dir is not None else None, sinks)
             outcomes.append(outcome)
             if progress is not None:

@@ -25,7 +25,7 @@ import logging
 import re
 import threading
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Final
 
@@ -43,6 +43,9 @@ ASSET_PREFIX: Final = "rig://"
 FLUSH_S: Final = 0.3
 #: how long closing waits for the clients to close their connections [s]
 STOP_WAIT_S: Final = 2.0
+#: once a client subscribed a first channel, the time given to the other subscriptions it sends
+#: with it [s] (Foxglove subscribes a layout's topics in requests of their own)
+SUBSCRIBE_SETTLE_S: Final = 0.2
 
 _REGISTERED = re.compile(r"Registered client (\S+)")
 _OUTBOX_FULL = re.compile(r"outbox for client (\S+) full")
@@ -205,12 +208,27 @@ class LiveServer:
         if self.on_listen is not None:
             self.on_listen(self.url)
 
-    def wait_for_client(self, timeout_s: float, *, poll_s: float = 0.05) -> bool:
-        """Block until a client subscribed a channel or ``timeout_s`` [s] passed (True: one did).
-        For before a run's first cycle: the SDK's threads take the subscription meanwhile."""
+    @property
+    def listening(self) -> bool:
+        """True between :meth:`start` and :meth:`close`."""
+        return self._server is not None
+
+    @property
+    def watched(self) -> bool:
+        """True while a client has a channel subscribed."""
+        return any(ch.subscribers for ch in self.channels.values())
+
+    def wait_for_client(self, timeout_s: float, *, channels: Iterable[LiveChannel] | None = None,
+                        poll_s: float = 0.05) -> bool:
+        """Block until a client subscribed one of ``channels`` (default: any channel), then
+        :data:`SUBSCRIBE_SETTLE_S` more for its other subscriptions; or until ``timeout_s`` [s]
+        passed (True: one did). For before a run's first cycle: the SDK's threads take the
+        subscriptions meanwhile."""
+        watch = list(self.channels.values() if channels is None else channels)
         deadline = time.monotonic() + timeout_s
         while not self._closed:
-            if any(ch.subscribers for ch in self.channels.values()):
+            if any(ch.subscribers for ch in watch):
+                time.sleep(SUBSCRIBE_SETTLE_S)
                 return True
             left = deadline - time.monotonic()
             if left <= 0:

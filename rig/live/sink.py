@@ -84,7 +84,7 @@ class LiveSink(Sink):
     """
 
     def __init__(self, address: LiveAddress | None = None, *, backlog: int = DEFAULT_BACKLOG,
-                 server: LiveServer | None = None) -> None:
+                 server: LiveServer | None = None, late_wait_s: float | None = None) -> None:
         if server is not None:
             address = server.address
         elif address is None:
@@ -93,6 +93,9 @@ class LiveSink(Sink):
         self.backlog = backlog
         self.server: LiveServer | None = server
         self._owns_server = server is None
+        #: a shared server already watched: how long to wait for a client to subscribe the channels
+        #: this run adds (late advertised ones) before the run starts [s]; None: do not wait
+        self.late_wait_s = late_wait_s
         self._frames = FrameEncoder()
         self._signals: dict[str, tuple[LiveChannel, ObjectEncoder]] = {}
         self._nodes: dict[str, tuple[LiveChannel, ObjectEncoder]] = {}
@@ -115,6 +118,7 @@ class LiveSink(Sink):
             self.server = LiveServer(self.address, name=f"rig {info.name}", backlog=self.backlog)
         server = self.server
         server.assets.update(assets)  # a shared server (rig test): this run's from now on
+        known = set(server.channels)
         self._rx = server.channel(TOPIC_RX, SCHEMA_FRAME, FRAME_SCHEMA)
         self._tx = server.channel(TOPIC_TX, SCHEMA_FRAME, FRAME_SCHEMA)
         self._events = server.channel(TOPIC_EVENTS, SCHEMA_EVENT, EVENT_SCHEMA)
@@ -126,7 +130,12 @@ class LiveSink(Sink):
                 self._node_out(node.name, node.sample)
         for kind, (topic, title) in TEST_TOPICS.items():
             self._tests[kind] = server.channel(topic, title, test_record_schema(kind))
+        late = [ch for topic, ch in server.channels.items() if topic not in known] if server.listening else []
         server.start()  # every channel exists before the first client can connect
+        if late and self.late_wait_s is not None and server.watched:
+            # a client watches a shared server, and this run advertises channels it could not know
+            # (another rig's): the run starts once it subscribed one of them, or after late_wait_s
+            server.wait_for_client(self.late_wait_s, channels=late)
 
     def _signal_out(self, message: str, values: Mapping[str, Any]) -> tuple[LiveChannel, ObjectEncoder]:
         assert self.server is not None
