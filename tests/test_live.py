@@ -13,6 +13,7 @@ import re
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -175,7 +176,9 @@ def test_a_hostile_client_does_not_disturb_the_run(tmp_path: Path) -> None:
             ws.send(frame)
         except Exception:  # the server may close a connection it cannot take: what it does with it is its own
             break
-    bad.read_for(0.5)
+    deadline = time.monotonic() + 20
+    while len(bad.assets) < 3 and time.monotonic() < deadline:  # the three answers, however loaded the machine
+        bad.read_for(0.2)
     good.read_until_closed()
     code, out, err = rig.finish()
     assert code == 0, out + err
