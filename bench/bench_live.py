@@ -242,7 +242,7 @@ def run_cost(repeat: int) -> dict[str, dict[str, Any]]:
                     (Path(tmp) / f"{len(out)}-{i}").mkdir(exist_ok=True)
                     clients.wait_ready()
                 passes.append(time_sink(sink, mem) | time_paced(sink, cycles))
-                sink.close()  # the sender thread's last records go out
+                sink.close()  # the records still waiting go out
                 report = sink.report()
                 if clients is not None:
                     got = clients.finish()

@@ -37,7 +37,8 @@ def main() -> None:
         ("FHEV plant speed and start-up", bench_fhev.run),
         ("EMFS plant speed and loop lateness", bench_emfs.run),
         ("tractor plant and closed-loop speed", bench_tractor.run),
-        ("live stream: loop lateness without it, unwatched, watched, a stalled client", bench_live.run),
+        ("live stream: loop lateness without it, unwatched, watched, a stalled client, eight clients",
+         bench_live.run),
         ("live stream: sink cost per record on the loop thread", bench_live.run_costs)]
     if "--replay" in sys.argv:
         benches.append(("replay emission error at 2 kHz (udp_multicast, kernel stamps)", bench_replay.run))

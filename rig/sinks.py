@@ -3,7 +3,8 @@
 :class:`rig.loop.Rig` holds a list of sinks and calls, from the loop thread, :meth:`Sink.start` once
 (what the run is), then per record :meth:`Sink.frame`, :meth:`Sink.signals`, :meth:`Sink.node`,
 :meth:`Sink.stats`, :meth:`Sink.event`, before each cycle :meth:`Sink.idle` with the time the loop
-has to spare, then :meth:`Sink.end` with the final statistics and :meth:`Sink.close`. Every hook is a no-op on the base class, so a sink overrides only what it needs.
+has to spare, then :meth:`Sink.end` with the final statistics and :meth:`Sink.close`. Every hook is
+a no-op on the base class, so a sink overrides only what it needs.
 A sink must not block: the loop waits for it. Times are log times, integer ns since the Unix epoch
 (virtual time: the epoch of the run's start plus schedule time).
 

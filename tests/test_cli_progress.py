@@ -125,15 +125,20 @@ def test_progress_line_draws_from_its_thread_and_clears_once() -> None:
 EXPORT_LINE = re.compile(r"\r\x1b\[Krig log export: ([\d,]+) / ([\d,]+) messages  (\d+\.\d) / 90\.0 s of log  \((\d+) %\)")
 
 
-@pytest.fixture(scope="module")
-def long_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """90 s of the EMFS rig in virtual time (~40,000 signal messages: its CSV export takes ~1 s)."""
-    path = tmp_path_factory.mktemp("progress") / "long.mcap"
+def emfs_fuel_log(factory: pytest.TempPathFactory, seconds: int) -> Path:
+    """A log of ``seconds`` [s] of the EMFS fuel rig in virtual time, written by ``rig run``."""
+    path = factory.mktemp("progress") / f"emfs_fuel_{seconds}s.mcap"
     done = subprocess.run([sys.executable, "-m", "rig", "run", str(ROOT / "configs" / "emfs_fuel.yaml"), "--clock",
-                           "virtual", "--duration", "90", "--log", str(path), "-q"],
+                           "virtual", "--duration", str(seconds), "--log", str(path), "-q"],
                           capture_output=True, text=True, cwd=ROOT, timeout=300, check=False)
     assert done.returncode == 0, done.stderr
     return path
+
+
+@pytest.fixture(scope="module")
+def long_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """90 s of the EMFS rig in virtual time (~40,000 signal messages: its CSV export takes ~1 s)."""
+    return emfs_fuel_log(tmp_path_factory, 90)
 
 
 def export(log: Path, *extra: str) -> list[str]:
@@ -211,12 +216,7 @@ REPLAY_LINE = re.compile(r"\r\x1b\[Krig replay: ([\d,]+) / 940 frames(  pass (\d
 @pytest.fixture(scope="module")
 def short_log(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """2 s of the EMFS rig in virtual time: 940 frames, the last at 1.99 s."""
-    path = tmp_path_factory.mktemp("progress") / "short.mcap"
-    done = subprocess.run([sys.executable, "-m", "rig", "run", str(ROOT / "configs" / "emfs_fuel.yaml"), "--clock",
-                           "virtual", "--duration", "2", "--log", str(path), "-q"],
-                          capture_output=True, text=True, cwd=ROOT, timeout=120, check=False)
-    assert done.returncode == 0, done.stderr
-    return path
+    return emfs_fuel_log(tmp_path_factory, 2)
 
 
 def replay(log: Path, *extra: str) -> list[str]:

@@ -296,26 +296,38 @@ def test_rig_test_streams_the_case_and_its_records(tmp_path: Path) -> None:
 
 def test_records_the_stream_cannot_take_are_dropped_and_counted() -> None:
     """The stream never holds the loop: past ``max_pending`` records waiting for the loop's idle
-    time, new ones are dropped and counted; the run goes on to its end and the report says how many."""
+    time, new ones are dropped and counted; the run goes on to its end and the report says how many.
+    On a server shared by several runs (``rig test``'s cases) the report counts every run's drops."""
     from rig.clock import VirtualClock
     from rig.config import load_config
-    from rig.live import LiveSink
+    from rig.live import LiveServer, LiveSink
     from rig.loop import Rig
 
-    sink = LiveSink(LiveAddress("127.0.0.1", 0))
-    with Rig(load_config(ROOT / "configs/emfs_full.yaml"), clock=VirtualClock(), log_path=False, sinks=[sink]) as rig:
-        sink.max_pending = 3  # fewer than a cycle's records: some are dropped before the idle time comes
-        client = Client.connect(sink.url)
-        client.subscribe_all()
-        while not any(ch.subscribers for ch in sink.server.channels.values()):  # type: ignore[union-attr]
-            client.read_for(0.05)
-        reader = threading.Thread(target=client.read_until_closed, daemon=True)
-        reader.start()
-        result = rig.run(5_000_000_000)
+    server = LiveServer(LiveAddress("127.0.0.1", 0), name="rig test")
+    client: Client | None = None
+    reader = None
+    dropped = []
+    try:
+        for _ in range(2):
+            sink = LiveSink(server=server)
+            with Rig(load_config(ROOT / "configs/emfs_full.yaml"), clock=VirtualClock(), log_path=False,
+                     sinks=[sink]) as rig:
+                sink.max_pending = 3  # fewer than a cycle's records: some are dropped before the idle time comes
+                if client is None:  # the server listens from the first run on; the client stays
+                    client = Client.connect(server.url)
+                    client.subscribe_all()
+                    reader = threading.Thread(target=client.read_until_closed, daemon=True)
+                    reader.start()
+                    assert server.wait_for_client(30)
+                result = rig.run(2_000_000_000)
+            assert result.stats.cycles == 2000 and result.stats.stopped_by == "duration"
+            dropped.append(server.report().dropped)
+    finally:
+        server.close()
+    assert reader is not None and client is not None
     reader.join(30)
-    report = sink.report()
-    assert result.stats.cycles == 5000 and result.stats.stopped_by == "duration"
-    assert report is not None and report.dropped > 0
+    report = server.report()
+    assert 0 < dropped[0] < dropped[1] == report.dropped  # the second run's drops added to the first's
     assert f"{report.dropped} records dropped" in report.line()
     assert report.messages > 0 and len(client.received) <= report.messages
 

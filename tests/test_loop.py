@@ -286,7 +286,7 @@ def test_composite_model_overrides_name_the_config_key(tmp_path: Path) -> None:
     assert str(err.value).startswith(f'{cfg.path}: nodes.emfs.params: parameter "fule.backup_flow_pph" names no component')
 
 
-def test_sinks_idle_gets_the_time_left_before_each_cycle() -> None:
+def test_sinks_idle_gets_the_time_left_before_each_cycle(monkeypatch: pytest.MonkeyPatch) -> None:
     """``Sink.idle``: on the wall clock, before each cycle, the time left to its deadline less
     IDLE_MARGIN_NS (never more than a period); in virtual time None; a sink that does not override it
     is never called for it."""
@@ -310,14 +310,16 @@ def test_sinks_idle_gets_the_time_left_before_each_cycle() -> None:
                 self.spent_ns += time.perf_counter_ns() - t0
 
     class Plain(Sink):
-        idled = False
+        """Overrides no hook: the base's ``idle`` (counted here) must never be called."""
 
+    base_calls: list[int | None] = []
+    monkeypatch.setattr(Sink, "idle", lambda self, budget_ns: base_calls.append(budget_ns))
     config = load_config(Path(__file__).parents[1] / "configs/emfs_fuel.yaml")
     virtual, plain = Idle(), Plain()
     with Rig(config, clock=VirtualClock(), log_path=False, sinks=[virtual, plain]) as rig:
         rig.run(100_000_000)
     assert virtual.budgets == [None] * 100
-    assert "idle" not in type(plain).__dict__  # the base's no-op, not bound by the loop
+    assert base_calls == []  # a sink without idle work costs the loop nothing, not even a call
     wall = Idle()
     with Rig(config, clock=WallClock(), log_path=False, sinks=[wall]) as rig:
         result = rig.run(200_000_000)

@@ -20,7 +20,7 @@ from rig.bus import RigBus, open_bus
 from rig.codec.database import compile_database
 from rig.dbc import load_dbc
 from rig.e2e import E2ETransmitter, e2e_spec
-from rig.monitor.app import MonitorApp
+from rig.monitor.app import REFRESH_S, MonitorApp
 from rig.monitor.bus_source import BusSource
 from rig.monitor.source import EventUpdate, FramesSeen, SignalsUpdate, Source, Tick, Update
 from rig.monitor.state import Level, MessageRow, MonitorState, Screen
@@ -241,10 +241,11 @@ def test_app_ctrl_c_is_130() -> None:
 def test_app_draws_at_most_ten_times_a_second_under_load(n_messages: int) -> None:
     """Updates of 30 messages at 1 kHz each for 1.5 s: the timer redraws ~10 times a second, the queue
     never backs up (each tick drains everything pushed since)."""
-    async def scenario() -> tuple[int, int, int]:
+    async def scenario() -> tuple[int, int, float]:
         source = ScriptedSource()
         source.open()
         app = MonitorApp(source)
+        opened = time.monotonic()
         async with app.run_test(size=(160, 48)) as pilot:
             start = time.monotonic()
             t_ms = 0
@@ -259,8 +260,11 @@ def test_app_draws_at_most_ten_times_a_second_under_load(n_messages: int) -> Non
                 await pilot.pause(0.05)
             await pilot.pause(0.2)
             backlog = len(source.updates)
-        return app.redraws, backlog, t_ms
+            redraws = app.redraws
+        return redraws, backlog, time.monotonic() - opened
 
-    redraws, backlog, _ = asyncio.run(scenario())
+    redraws, backlog, elapsed_s = asyncio.run(scenario())
     assert backlog == 0
-    assert redraws <= 1.8 * 10 + 5  # the timer's ticks plus one per key press at most
+    # the timer's ticks (REFRESH_S) over the app's whole life, measured (a loaded machine stretches
+    # it), plus the first draw
+    assert 0 < redraws <= elapsed_s / REFRESH_S + 1, (redraws, elapsed_s)

@@ -1,12 +1,12 @@
 """The ``rig`` command: one module per command, each with ``add_subparser`` (as cantools does).
 
-    rig run CONFIG [--role R ...] [--clock virtual|wall] [--duration S] [--bus SPEC] [--log PATH|--no-log] [--live [HOST:]PORT]
+    rig run CONFIG [--role R ...] [--clock virtual|wall] [--duration S] [--bus SPEC] [--log PATH|--no-log] [--live [HOST:]PORT [--live-wait S]]
     rig monitor [--live [HOST:]PORT | --bus SPEC --dbc FILE ...] [--once S]
     rig replay LOG --bus SPEC|CHANNEL=SPEC ... [--speed X] [--from S] [--to S] [--loop N] [--ids L] [--map OLD=NEW] [--e2e keep|reprotect] [--step] [-o OUT]
     rig dbc check FILE ...
     rig log info FILE
     rig log export FILE --format csv|candump|asc [-o OUT] [--message NAME ...]
-    rig test SEQ_OR_DIR... [--role R] [--bus B] [--clock virtual|wall] [--junit X.xml] [--report R.html] [--log-dir DIR] [-k EXPR] [--tag T] [--live [HOST:]PORT] [-q]
+    rig test SEQ_OR_DIR... [--role R] [--bus B] [--clock virtual|wall] [--junit X.xml] [--report R.html] [--log-dir DIR] [-k EXPR] [--tag T] [--live [HOST:]PORT [--live-wait S]] [-q]
     rig rt-check [--seconds S] [--rate HZ] [--priority P] [--cpu N] [--no-realtime|--realtime-only] [--hog]
     rig plot FILE [-o OUT.png] [--layout FILE|NAME] [--signal M.S ...] [--node n.port ...] [--from S] [--to S]
     rig --version

@@ -1,4 +1,5 @@
-"""``--live [HOST:]PORT`` and ``--live-backlog N``: the live-stream options of ``rig run`` and ``rig test``."""
+"""``--live [HOST:]PORT``, ``--live-wait S`` and ``--live-backlog N``: the live-stream options of ``rig run``
+and ``rig test``."""
 
 from __future__ import annotations
 
@@ -36,7 +37,8 @@ def add_live_arguments(parser: argparse.ArgumentParser, what: str, first: str) -
 
 
 def live_address(args: argparse.Namespace) -> LiveAddress | None:
-    """Where ``--live`` listens (None without it); ConfigError (one line) for a bad address or backlog."""
+    """Where ``--live`` listens (None without it); ConfigError (one line) for a bad address, backlog or
+    wait, or a wait without ``--live``."""
     if args.live is None:
         if args.live_wait is not None:
             raise ConfigError("--live-wait: there is no live stream to wait on; expected --live with it.")

@@ -17,7 +17,6 @@ if TYPE_CHECKING:
     from rig.replay.feed import ReplayFeed
     from rig.sinks import Sink
 
-#: after --live-wait saw the first subscription, the time given to the rest of the client's [s]
 #: exit codes of a run ended by a signal (128 + the signal's number), as shells report them
 EXIT_SIGNAL = {"SIGINT": 130, "SIGTERM": 143}
 

@@ -161,7 +161,8 @@ class LiveServer:
         self.context = foxglove.Context()
         self.channels: dict[str, LiveChannel] = {}
         self._by_id: dict[int, LiveChannel] = {}
-        self.encode_errors = 0
+        self.encode_errors = 0  # records its sinks could not encode
+        self.dropped = 0  # records its sinks dropped: more waited than the loop's idle time could send
         self._server: WebSocketServer | None = None
         self._port = 0
         self._clients: dict[int, ClientReport] = {}
@@ -290,7 +291,7 @@ class LiveServer:
         with n.lock_:
             registered, full = n.registered, n.outbox_full
         return LiveReport(self.url, sum(c.logged for c in self.channels.values()), registered, full,
-                          self.encode_errors, clients)
+                          self.encode_errors, clients, self.dropped)
 
     # ------------------------------------------------------------------ lifetime
     def close(self) -> None:
@@ -300,7 +301,7 @@ class LiveServer:
         self._closed = True
         server, self._server = self._server, None
         if server is not None:
-            if any(ch.subscribers for ch in self.channels.values()):
+            if self.watched:
                 time.sleep(FLUSH_S)  # the SDK's threads send what was logged last (the final stats)
             # the SDK's stop waits for every client to close; a stalled one holds it for most of a
             # minute: it gets STOP_WAIT_S (the readers' last messages go out meanwhile), then the run

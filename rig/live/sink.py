@@ -8,12 +8,13 @@ someone subscribed, appends the record to a deque: that is all the record costs 
 The encoding and the hand-over to the SDK (``Channel.log``: queued per client, never waits) happen
 in the loop's idle time (:meth:`LiveSink.idle`: before a cycle, within the time left to its
 deadline, in the loop's own thread), in batches every :data:`SEND_EVERY_NS` (10 ms: a live view
-is 10 ms behind the run at most, Foxglove draws every 16 ms). A thread of its own would compete with the loop for the GIL
-(the loop, waking, waits behind whatever it is encoding) and one ``Channel.log`` that wakes the
-SDK's sending thread costs ~10 us on a small VM (a futex wake-up): both showed up in the loop's
-lateness (``bench/bench_live.py``). At most :data:`MAX_PENDING` records wait; past that new ones
-are dropped and counted (``dropped``: the stream wanted more than the loop's spare time). A client
-that falls behind loses its own oldest messages in the SDK (:mod:`rig.live.server`).
+is 10 ms behind the run at most, Foxglove draws every 16 ms). A thread of its own would compete
+with the loop for the GIL (the loop, waking, waits behind whatever it is encoding) and one
+``Channel.log`` that wakes the SDK's sending thread costs ~25 us of CPU on a small VM (a futex
+wake-up): both showed up in the loop's lateness (``bench/bench_live.py``). At most
+:data:`MAX_PENDING` records wait; past that new ones are dropped and counted (``LiveServer.dropped``,
+in the report: the stream wanted more than the loop's spare time). A client that falls behind loses
+its own oldest messages in the SDK (:mod:`rig.live.server`).
 
 Channels: ``/can/rx``, ``/can/tx``, ``/rig/events``, ``/rig/stats``, ``/test/*``, one
 ``/signals/<Message>`` per message the run decodes (:attr:`rig.sinks.RunInfo.signals`) and one
@@ -22,7 +23,6 @@ Channels: ``/can/rx``, ``/can/tx``, ``/rig/events``, ``/rig/stats``, ``/test/*``
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import time
 from collections import deque
@@ -104,7 +104,6 @@ class LiveSink(Sink):
         #: records of watched channels, sent in the loop's idle time (:meth:`idle`)
         self._pending: deque[tuple[Any, ...]] = deque()
         self.max_pending = MAX_PENDING
-        self.dropped = 0  # records not kept: the loop's idle time had not sent what was waiting
         self._waiting_since: int | None = None  # perf_counter_ns when records began to wait
 
     @property
@@ -175,8 +174,8 @@ class LiveSink(Sink):
         pending = self._pending
         if len(pending) < self.max_pending:
             pending.append(item)
-        else:
-            self.dropped += 1
+        elif self.server is not None:  # counted on the server: a shared one reports every run's
+            self.server.dropped += 1
 
     # ------------------------------------------------------------------ the loop's idle time
     def idle(self, budget_ns: int | None) -> None:
@@ -260,9 +259,7 @@ class LiveSink(Sink):
 
     def report(self) -> LiveReport | None:
         """What the stream sent, and to whom (None before :meth:`start`)."""
-        if self.server is None:
-            return None
-        return dataclasses.replace(self.server.report(), dropped=self.dropped)
+        return self.server.report() if self.server is not None else None
 
     def close(self) -> None:
         """What is still waiting sent, then the server stopped (unless shared); safe twice."""

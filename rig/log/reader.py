@@ -1118,7 +1118,7 @@ def read_span(path: PathLike) -> LogSpan:
     finally:
         f.close()
     st = cat.stats
-    if cat.complete and st is not None and cat.problem is None:
+    if cat.complete and st is not None:  # a summary's statistics (a scan leaves none)
         counts = {cat.channels[cid].topic: n for cid, n in st.channel_message_counts.items() if cid in cat.channels}
         if st.message_count == 0:
             return LogSpan(None, None, counts)

@@ -57,7 +57,6 @@ import numpy as np
 import yaml
 
 from rig.binding import REST_BUS, RunPlan, plan_run
-from rig.cli.progress import RunProgress
 from rig.clock import VirtualClock
 from rig.codec import CompiledMessage
 from rig.config import RigConfig, load_config

@@ -20,6 +20,7 @@ from pathlib import Path
 
 import can
 import pytest
+from vcan import CHANNEL
 
 from rig.codec.database import compile_database
 from rig.dbc import load_dbc
@@ -27,7 +28,6 @@ from rig.e2e import E2ETransmitter, e2e_spec
 
 ROOT = Path(__file__).resolve().parents[2]
 DBC = ROOT / "dbc" / "agt1500_emfs.dbc"
-CHANNEL = "vcan0"
 SEND_S = 3.0  # sending from the moment the monitor has its CAN socket
 ONCE_S = 6.0  # the monitor's snapshot, after it opened the bus: the sender silent for 3 s by then
 

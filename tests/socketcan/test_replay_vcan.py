@@ -20,9 +20,9 @@ from pathlib import Path
 import can
 import numpy as np
 import pytest
+from vcan import CHANNEL
 
 ROOT = Path(__file__).resolve().parents[2]
-CHANNEL = "vcan0"
 MARKER_ID = 0x7FE  # the tests' start/end markers (not an id of the log)
 TIMEOUT_S = 180.0  # a Python process under emulation: seconds of imports, then the replay
 
